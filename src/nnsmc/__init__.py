@@ -1,0 +1,25 @@
+"""nnsmc: the neural-network sliding-mode controllers of one paper, for the
+cart-pendulum, on an analytic model and its MuJoCo twin.
+
+Python API::
+
+    import nnsmc
+    cfg = nnsmc.resolve(plant="mujoco", controller="sine", scenario="matched")
+    result = nnsmc.run(cfg)
+    result.metrics["theta_max"]
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .config import RunConfig, resolve  # noqa: E402
+from .errors import InputError, ModelError, NnsmcError, RunFailed  # noqa: E402
+from .model import CartPoleParams  # noqa: E402
+from .runner import RunResult, run, simulate  # noqa: E402
+from .scenarios import Scenario, scenario  # noqa: E402
+
+__all__ = [
+    "CartPoleParams", "InputError", "ModelError", "NnsmcError", "RunConfig", "RunFailed",
+    "RunResult", "Scenario", "resolve", "run", "scenario", "simulate", "__version__",
+]

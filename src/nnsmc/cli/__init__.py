@@ -1,0 +1,52 @@
+"""The ``nnsmc`` command line.
+
+Exit status: 0 success, 1 a run or command that failed, 2 bad input.  Errors
+print one line (``nnsmc: error: ...``); ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+
+from ..errors import InputError, NnsmcError
+from . import crosscheck_cmd, run_cmd
+
+COMMANDS = [run_cmd, crosscheck_cmd]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2 (argparse's own convention)
+        self.exit(2, f"nnsmc: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="nnsmc", description="Neural-network sliding-mode control of the cart-pendulum, analytic and MuJoCo.")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("nnsmc: interrupted", file=sys.stderr)
+        return 130
+    except NnsmcError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"nnsmc: error: {exc}", file=sys.stderr)
+        return 2 if isinstance(exc, InputError) else 1
+    except Exception as exc:  # a bug: still one line unless --debug
+        if args.debug:
+            traceback.print_exc()
+        print(f"nnsmc: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", file=sys.stderr)
+        return 1

@@ -1,0 +1,229 @@
+"""Resolve a run's parameters from defaults, a TOML file, CLI flags and ``--set``.
+
+Precedence, last wins: declared defaults (``paper``/``chosen``), then the named
+design's values, then the TOML file, then explicit command-line flags, then
+``--set KEY=VALUE`` pairs.  Everything a user supplied is marked ``user``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import scenarios
+from .controllers import controller_class
+from .errors import InputError
+from .model import CartPoleParams
+from .params import PLANT_PARAMS, RUN_PARAMS, X0_DEFAULT, Param, parse_vector
+from .plants import PLANT_NAMES
+
+SCENARIO_PARAMS: dict[str, Param] = {
+    "d1": Param(0.0, "paper", "constant acceleration added to y_ddot [m/s^2] (matched: 0.2)"),
+    "d2_amp": Param(0.0, "paper", "amplitude of the acceleration added to theta_ddot [rad/s^2] (matched: 0.7)"),
+    "d2_omega": Param(math.pi / 12, "paper", "angular frequency of d2 [rad/s] (pi/12)"),
+    "d2_phase": Param(0.0, "chosen", "phase of d2 [rad]; the paper's d2 has none"),
+    "fu1_gain": Param(0.0, "paper", "gain of dfu1 = gain x1 cos x1 on y_ddot (unmatched: 0.22)"),
+    "fu2_gain": Param(0.0, "paper", "gain of dfu2 = gain x3 cos x2 on theta_ddot (unmatched: 1.2)"),
+}
+
+# Keys a TOML config may hold at top level besides [params].
+TOML_KEYS = ("plant", "controller", "scenario", "design", "x0", "params") + tuple(RUN_PARAMS)
+
+
+@dataclass
+class Value:
+    value: Any
+    source: str
+
+    def as_json(self) -> dict[str, Any]:
+        v = list(self.value) if isinstance(self.value, tuple) else self.value
+        return {"value": v, "source": self.source}
+
+
+@dataclass
+class RunConfig:
+    """Every resolved parameter of one run, with its source."""
+
+    plant: str
+    controller: str
+    scenario: str
+    design: str
+    run: dict[str, Value] = field(default_factory=dict)
+    nominal: dict[str, Value] = field(default_factory=dict)
+    disturbance: dict[str, Value] = field(default_factory=dict)
+    gains: dict[str, Value] = field(default_factory=dict)
+
+    # --- derived objects -------------------------------------------------------
+    def nominal_params(self) -> CartPoleParams:
+        return CartPoleParams(**{k: v.value for k, v in self.nominal.items()})
+
+    def true_params(self) -> CartPoleParams:
+        return self.nominal_params().scaled(self.run["mass_scale"].value)
+
+    def scenario_obj(self) -> scenarios.Scenario:
+        return scenarios.Scenario(name=self.scenario, **{k: v.value for k, v in self.disturbance.items()})
+
+    def controller_params(self) -> dict[str, Any]:
+        return {k: v.value for k, v in self.gains.items()}
+
+    @property
+    def n_steps(self) -> int:
+        return steps_for(self.run["duration"].value, self.run["dt"].value)
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "plant": self.plant,
+            "controller": self.controller,
+            "scenario": self.scenario,
+            "design": self.design,
+            "run": {k: v.as_json() for k, v in self.run.items()},
+            "nominal_plant": {k: v.as_json() for k, v in self.nominal.items()},
+            "true_plant": {
+                "note": "nominal plant with M, m (and J) times mass_scale; controllers only know the nominal one",
+                **{k: v for k, v in self.true_params().as_dict().items()},
+            },
+            "scenario_params": {k: v.as_json() for k, v in self.disturbance.items()},
+            "controller_params": {k: v.as_json() for k, v in self.gains.items()},
+        }
+
+
+def steps_for(duration: float, dt: float) -> int:
+    """Number of steps of ``dt`` in ``duration``; refuses a duration that is not a multiple."""
+    n = round(duration / dt)
+    if n < 1:
+        raise InputError(f"duration = {duration!r} is shorter than one step of dt = {dt!r}")
+    if abs(n * dt - duration) > 1e-9 * max(1.0, duration):
+        raise InputError(f"duration = {duration!r} is not an integer multiple of dt = {dt!r}")
+    return int(n)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Load a TOML config file, with a one-line error for a missing or broken file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"config file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"config file {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"config file {path} is not UTF-8 text") from None
+    unknown = sorted(set(data) - set(TOML_KEYS))
+    if unknown:
+        raise InputError(f"config file {path}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(TOML_KEYS)}")
+    if "params" in data and not isinstance(data["params"], dict):
+        raise InputError(f"config file {path}: 'params' must be a table")
+    return data
+
+
+def parse_sets(pairs: list[str] | None) -> dict[str, str]:
+    """``["K=V", ...]`` -> ``{K: V}`` with a clear error for a malformed pair."""
+    out: dict[str, str] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        key = key.strip()
+        if not sep or not key or not value.strip():
+            raise InputError(f"--set {pair!r} is not allowed: write KEY=VALUE")
+        out[key] = value.strip()
+    return out
+
+
+def resolve(
+    *,
+    plant: str | None = None,
+    controller: str | None = None,
+    scenario: str | None = None,
+    design: str | None = None,
+    x0: Any = None,
+    run_values: dict[str, Any] | None = None,
+    config_file: str | Path | None = None,
+    sets: dict[str, Any] | None = None,
+) -> RunConfig:
+    """Resolve every parameter of one run.
+
+    Parameters
+    ----------
+    plant, controller, scenario, design : str, optional
+        Explicit choices (override the config file).
+    x0 : str or sequence, optional
+        Initial state ``y, y_dot, theta, theta_dot``.
+    run_values : dict, optional
+        Explicit run parameters (``dt``, ``duration``, ``yd``, ``mass_scale``, ...).
+    config_file : path, optional
+        TOML file with top-level run keys and a ``[params]`` table.
+    sets : dict, optional
+        ``--set`` overrides by parameter name, applied last.
+    """
+    toml = read_toml(config_file) if config_file is not None else {}
+    file_params = dict(toml.get("params", {}))
+
+    def pick(name: str, explicit: Any, default: str) -> tuple[str, str]:
+        if explicit is not None:
+            return explicit, "user"
+        if name in toml:
+            return str(toml[name]), "user"
+        return default, "chosen"
+
+    plant_name, _ = pick("plant", plant, "analytic")
+    if plant_name not in PLANT_NAMES:
+        raise InputError(f"unknown plant {plant_name!r}; known: {', '.join(PLANT_NAMES)}")
+    ctrl_name, _ = pick("controller", controller, "none")
+    cls = controller_class(ctrl_name)
+    scen_name, _ = pick("scenario", scenario, "none")
+    if scen_name not in scenarios.PRESETS:
+        raise InputError(f"unknown scenario {scen_name!r}; known: {', '.join(scenarios.PRESETS)}")
+    design_name, _ = pick("design", design, "default")
+    if cls.DESIGNS and design_name not in cls.DESIGNS:
+        raise InputError(f"unknown design {design_name!r} for {ctrl_name}; known: {', '.join(cls.DESIGNS)}")
+
+    cfg = RunConfig(plant=plant_name, controller=ctrl_name, scenario=scen_name, design=design_name)
+    groups: dict[str, tuple[dict[str, Param], dict[str, Value]]] = {
+        "run": (RUN_PARAMS, cfg.run),
+        "plant": (PLANT_PARAMS, cfg.nominal),
+        "scenario": (SCENARIO_PARAMS, cfg.disturbance),
+        "controller": (cls.PARAMS, cfg.gains),
+    }
+    for decls, store in groups.values():
+        for name, decl in decls.items():
+            store[name] = Value(decl.default, decl.source)
+    for name, value in scenarios.PRESETS[scen_name].items():
+        cfg.disturbance[name] = Value(value, "paper")
+    for name, (value, source) in cls.DESIGNS.get(design_name, {}).items():
+        cfg.gains[name] = Value(value, source)
+
+    owner = {name: (decls, store) for decls, store in groups.values() for name in decls}
+
+    def apply(name: str, raw: Any, where: str) -> None:
+        if name not in owner:
+            known = ", ".join(sorted(owner))
+            raise InputError(f"unknown parameter {name!r} ({where}) for controller {ctrl_name}; known: {known}")
+        decls, store = owner[name]
+        store[name] = Value(decls[name].parse(name, raw), "user")
+
+    # x0 is a vector; handled apart from the scalar parameters.
+    x0_value, x0_source = X0_DEFAULT, "paper"
+    if "x0" in toml:
+        x0_value, x0_source = parse_vector("x0", toml["x0"], 4), "user"
+    for name, raw in {k: toml[k] for k in RUN_PARAMS if k in toml}.items():
+        apply(name, raw, "config file")
+    for name, raw in file_params.items():
+        apply(name, raw, "config file")
+    if x0 is not None:
+        x0_value, x0_source = parse_vector("x0", x0, 4), "user"
+    for name, raw in (run_values or {}).items():
+        if raw is not None:
+            apply(name, raw, "command line")
+    for name, raw in (sets or {}).items():
+        if name == "x0":
+            x0_value, x0_source = parse_vector("x0", raw, 4), "user"
+        else:
+            apply(name, raw, "--set")
+    cfg.run["x0"] = Value(tuple(x0_value), x0_source)
+
+    # Cross-parameter checks, done once here where the values enter.
+    cfg.nominal_params()  # validates masses, lengths
+    steps_for(cfg.run["duration"].value, cfg.run["dt"].value)
+    return cfg

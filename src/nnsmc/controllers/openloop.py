@@ -1,0 +1,40 @@
+"""Open-loop validation inputs: no force, and a sine force."""
+
+from __future__ import annotations
+
+import math
+
+from ..model import State
+from ..params import Param
+from .base import Controller
+
+
+class NoForce(Controller):
+    """``u = 0``: the passive cart-pendulum (free fall from the start)."""
+
+    name = "none"
+    summary = "u = 0 (open loop, validation)"
+    stabilising = False
+
+    def __call__(self, t: float, x: State) -> float:
+        return 0.0
+
+
+class Sine(Controller):
+    """``u = amplitude · sin(omega · t)``."""
+
+    name = "sine"
+    summary = "u = amplitude sin(omega t) (open loop, validation)"
+    stabilising = False
+    PARAMS = {
+        "amplitude": Param(5.0, "chosen", "force amplitude [N]"),
+        "omega": Param(2.0, "chosen", "angular frequency [rad/s]"),
+    }
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._a = float(self.p["amplitude"])
+        self._w = float(self.p["omega"])
+
+    def __call__(self, t: float, x: State) -> float:
+        return self._a * math.sin(self._w * t)

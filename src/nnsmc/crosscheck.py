@@ -1,0 +1,157 @@
+"""Analytic model against the MuJoCo twin, measured.
+
+Three kinds of evidence:
+
+* trajectories: the same open-loop (and, once controllers exist, closed-loop)
+  cases on both plants, largest |Δy| and |Δθ|;
+* the mass matrix and the accelerations ``qacc`` of the compiled MJCF against
+  eq. 1 at random states and forces (relative error);
+* integrators: MuJoCo with Euler, and the analytic model with Euler, against RK4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from .config import resolve
+from .model import CartPoleParams, mass_matrix, terms
+from .runner import make_controller, make_plant, simulate
+
+
+@dataclass(frozen=True)
+class Case:
+    """One cross-check case: a controller, a scenario and its parameters."""
+
+    name: str
+    controller: str
+    scenario: str = "none"
+    duration: float = 5.0
+    sets: tuple[tuple[str, Any], ...] = ()
+    mass_scale: float = 1.0
+
+
+OPEN_LOOP_CASES = (
+    Case("free fall", "none"),
+    Case("sine 5 N, 2 rad/s", "sine", sets=(("amplitude", 5.0), ("omega", 2.0))),
+    Case("sine, matched", "sine", "matched", sets=(("amplitude", 5.0), ("omega", 2.0))),
+    Case("sine, unmatched", "sine", "unmatched", sets=(("amplitude", 5.0), ("omega", 2.0))),
+    Case("free fall, unmatched, mass x1.2", "none", "unmatched", mass_scale=1.2),
+)
+
+
+def _cfg(case: Case, plant: str, extra_sets: dict[str, Any] | None = None):
+    return resolve(plant=plant, controller=case.controller, scenario=case.scenario,
+                   run_values={"duration": case.duration, "mass_scale": case.mass_scale},
+                   sets={**dict(case.sets), **(extra_sets or {})})
+
+
+def compare_case(case: Case, mujoco_integrator: str = "rk4", analytic_integrator: str = "rk4",
+                 extra_sets: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run ``case`` on both plants; largest differences in y and θ over the run."""
+    out = {}
+    results = {}
+    for plant, integ in (("analytic", analytic_integrator), ("mujoco", mujoco_integrator)):
+        cfg = _cfg(case, plant, extra_sets)
+        p = make_plant(cfg, integrator=integ)
+        c = make_controller(cfg)
+        results[plant] = simulate(p, c, cfg.run["x0"].value, cfg.n_steps, dt=cfg.run["dt"].value,
+                                  yd=cfg.run["yd"].value, theta_limit=cfg.run["theta_limit"].value)
+    a, m = results["analytic"], results["mujoco"]
+    n = min(len(a.t), len(m.t))
+    out["case"] = case.name
+    out["controller"] = case.controller
+    out["scenario"] = case.scenario
+    out["mass_scale"] = case.mass_scale
+    out["duration"] = case.duration
+    out["integrators"] = {"analytic": analytic_integrator, "mujoco": mujoco_integrator}
+    out["max_abs_dy"] = float(np.max(np.abs(a.x[:n, 0] - m.x[:n, 0])))
+    out["max_abs_dtheta"] = float(np.max(np.abs(a.x[:n, 2] - m.x[:n, 2])))
+    out["max_abs_du"] = float(np.max(np.abs(a.u[:n - 1] - m.u[:n - 1]))) if n > 1 else 0.0
+    out["diverged"] = {"analytic": a.diverged, "mujoco": m.diverged}
+    out["theta_range"] = [float(np.min(a.x[:, 2])), float(np.max(a.x[:, 2]))]
+    return out
+
+
+def random_states(n: int, seed: int) -> np.ndarray:
+    """``n`` states (y, ẏ, θ, θ̇) and forces: columns y, ẏ, θ, θ̇, u."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([-5.0, -5.0, -np.pi, -10.0, -50.0])
+    hi = -lo
+    return rng.uniform(lo, hi, size=(n, 5))
+
+
+def dynamics_check(params: CartPoleParams, n: int = 100, seed: int = 0) -> dict[str, Any]:
+    """Mass matrix and ``qacc`` of the compiled MJCF against eq. 1 at ``n`` random states.
+
+    Returns the largest relative errors ``|a - b| / max(|b|, 1e-12)`` (element-wise
+    for the mass matrix, over both accelerations for ``qacc``).
+    """
+    import mujoco
+
+    from .plants.mujoco_plant import build_model, full_mass_matrix
+
+    model = build_model(params)
+    data = mujoco.MjData(model)
+    worst_m = 0.0
+    worst_a = 0.0
+    for y, yd, th, thd, u in random_states(n, seed):
+        data.qpos[:] = (y, th)
+        data.qvel[:] = (yd, thd)
+        data.ctrl[0] = u
+        mujoco.mj_forward(model, data)
+        mm = full_mass_matrix(model, data)
+        ref = np.array(mass_matrix(params, th))
+        worst_m = max(worst_m, float(np.max(np.abs(mm - ref) / np.maximum(np.abs(ref), 1e-12))))
+        f1, f2, b1, b2 = terms(params, th, thd)
+        acc = np.array([f1 + b1 * u, f2 + b2 * u])
+        worst_a = max(worst_a, float(np.max(np.abs(data.qacc - acc) / np.maximum(np.abs(acc), 1e-12))))
+    return {"n_states": n, "seed": seed, "mass_matrix_max_rel_err": worst_m, "qacc_max_rel_err": worst_a}
+
+
+def crosscheck(cases: Iterable[Case] = OPEN_LOOP_CASES, closed_loop: Iterable[Case] = (), seed: int = 0,
+               progress=None) -> dict[str, Any]:
+    """Every piece of evidence in one dictionary (written as ``crosscheck.json``)."""
+    cases = list(cases)
+    closed = list(closed_loop)
+    report: dict[str, Any] = {"tolerance": {"max_abs_dy": 1e-6, "max_abs_dtheta": 1e-6, "relative_dynamics": 1e-9}}
+    report["trajectories"] = []
+    for case in cases + closed:
+        report["trajectories"].append(compare_case(case))
+        if progress:
+            progress(case.name)
+    report["integrators"] = []
+    for case in cases[:2]:
+        report["integrators"].append(compare_case(case, mujoco_integrator="euler"))
+        report["integrators"].append(compare_case(case, analytic_integrator="euler", mujoco_integrator="rk4"))
+        if progress:
+            progress(case.name + " (Euler)")
+    report["dynamics"] = {
+        "paper": dynamics_check(CartPoleParams(), seed=seed),
+        "mass x1.2": dynamics_check(CartPoleParams().scaled(1.2), seed=seed + 1),
+        "distributed pole (J=0.01, l=0.2)": dynamics_check(CartPoleParams(J=0.01, l=0.2), seed=seed + 2),
+    }
+    ok_traj = all(r["max_abs_dy"] <= 1e-6 and r["max_abs_dtheta"] <= 1e-6 for r in report["trajectories"][: len(cases)])
+    ok_dyn = all(d["mass_matrix_max_rel_err"] <= 1e-9 and d["qacc_max_rel_err"] <= 1e-9 for d in report["dynamics"].values())
+    report["passed"] = bool(ok_traj and ok_dyn)
+    return report
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The cross-check as Markdown tables."""
+    lines = ["# Analytic model vs MuJoCo twin", "",
+             "Largest differences over each run (dt = 1 ms; row k compared at the same t_k).", "",
+             "| case | controller | scenario | mass | integrators (analytic / MuJoCo) | max abs dy [m] | max abs dtheta [rad] |",
+             "|---|---|---|---|---|---|---|"]
+    for r in report["trajectories"] + report["integrators"]:
+        integ = f"{r['integrators']['analytic']} / {r['integrators']['mujoco']}"
+        lines.append(f"| {r['case']} | {r['controller']} | {r['scenario']} | x{r['mass_scale']:g} | {integ} | "
+                     f"{r['max_abs_dy']:.2e} | {r['max_abs_dtheta']:.2e} |")
+    lines += ["", "Mass matrix and qacc of the compiled MJCF against eq. 1 at random states (relative error):", "",
+              "| parameters | states | mass matrix | qacc |", "|---|---|---|---|"]
+    for name, d in report["dynamics"].items():
+        lines.append(f"| {name} | {d['n_states']} | {d['mass_matrix_max_rel_err']:.2e} | {d['qacc_max_rel_err']:.2e} |")
+    lines += ["", f"Within tolerance (1e-6 on RK4 trajectories, 1e-9 on dynamics): **{'yes' if report['passed'] else 'NO'}**", ""]
+    return "\n".join(lines)

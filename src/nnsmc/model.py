@@ -1,0 +1,179 @@
+"""Analytic cart-pendulum model: the paper's eq. 1-3 (corrected) and eq. 14.
+
+State ``x = [y, y_dot, theta, theta_dot]`` with ``theta`` measured from upright,
+the bob at ``(y + l sin(theta), l cos(theta))`` (eq. 1 fixes this sign).
+
+The paper's pendulum is a point mass ``m`` at distance ``L`` on a massless rod.
+The functions here accept the general pendulum (centre of mass at ``l``,
+inertia ``J`` about it); ``J = 0, l = L`` is the paper's case, for which
+
+    f1 = (m L x4² sin x3 − m g sin x3 cos x3) / D
+    f2 = ((M+m) g sin x3 − m L x4² sin x3 cos x3) / (L D)
+    b1 = 1 / D,  b2 = −cos x3 / (L D),  D = M + m sin² x3
+
+(NOTES.md: the printed f1 lacks the square on x4 and f2 lacks sin x3).
+Scalar functions use :mod:`math` on Python floats: on tiny states that is ~10x
+faster than numpy and the runner calls them four times a step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Callable
+
+from .errors import InputError
+
+State = tuple[float, float, float, float]
+# (t, x) -> (acceleration added to y_ddot, acceleration added to theta_ddot)
+AccelFn = Callable[[float, float, float, float, float], tuple[float, float]]
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise InputError(f"{name} = {value!r} is not allowed: it must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class CartPoleParams:
+    """Physical parameters of a cart-pendulum.
+
+    Parameters
+    ----------
+    M : float
+        Cart mass [kg] (paper: 20).
+    m : float
+        Pendulum mass [kg] (paper: 1.8).
+    L : float
+        Pendulum length, hinge to bob [m] (paper: 0.3).
+    g : float
+        Gravity [m/s²] (the paper gives none; 9.81).
+    J : float
+        Pendulum inertia about its centre of mass [kg m²]; 0 for the point mass.
+    l : float or None
+        Hinge to centre of mass [m]; ``None`` means ``L`` (point mass).
+    """
+
+    M: float = 20.0
+    m: float = 1.8
+    L: float = 0.3
+    g: float = 9.81
+    J: float = 0.0
+    l: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("M", "m", "L", "g"):
+            _check_positive(name, getattr(self, name))
+        if not (math.isfinite(self.J) and self.J >= 0):
+            raise InputError(f"J = {self.J!r} is not allowed: it must be a finite number >= 0")
+        if self.l is not None:
+            _check_positive("l", self.l)
+
+    @property
+    def lc(self) -> float:
+        """Distance from the hinge to the pendulum's centre of mass [m]."""
+        return self.L if self.l is None else self.l
+
+    @property
+    def hinge_inertia(self) -> float:
+        """Pendulum inertia about the hinge, ``J + m l²`` [kg m²]."""
+        return self.J + self.m * self.lc**2
+
+    def scaled(self, mass_scale: float) -> "CartPoleParams":
+        """The same cart-pendulum with ``M`` and ``m`` (and ``J``) multiplied by ``mass_scale``."""
+        _check_positive("mass_scale", mass_scale)
+        return replace(self, M=self.M * mass_scale, m=self.m * mass_scale, J=self.J * mass_scale)
+
+    def as_dict(self) -> dict[str, float]:
+        return {"M": self.M, "m": self.m, "L": self.L, "g": self.g, "J": self.J, "l": self.lc}
+
+
+def terms(p: CartPoleParams, theta: float, theta_dot: float) -> tuple[float, float, float, float]:
+    """``(f1, f2, b1, b2)`` of eq. 2-3 at the given pendulum state.
+
+    ``y_ddot = f1 + b1 u`` and ``theta_ddot = f2 + b2 u``.
+    """
+    s = math.sin(theta)
+    c = math.cos(theta)
+    ml = p.m * p.lc
+    inertia = p.J + ml * p.lc
+    det = (p.M + p.m) * inertia - (ml * c) ** 2
+    cent = ml * theta_dot * theta_dot * s  # centrifugal force on the cart
+    f1 = (inertia * cent - ml * ml * p.g * s * c) / det
+    f2 = ((p.M + p.m) * ml * p.g * s - ml * c * cent) / det
+    b1 = inertia / det
+    b2 = -ml * c / det
+    return f1, f2, b1, b2
+
+
+def mass_matrix(p: CartPoleParams, theta: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Generalised mass matrix of eq. 1 in the coordinates ``(y, theta)``."""
+    ml = p.m * p.lc
+    off = ml * math.cos(theta)
+    return ((p.M + p.m, off), (off, p.hinge_inertia))
+
+
+def energy(p: CartPoleParams, x: State) -> float:
+    """Total mechanical energy (kinetic + potential, zero at the hinge height)."""
+    _, yd, th, thd = x
+    ml = p.m * p.lc
+    kinetic = 0.5 * (p.M + p.m) * yd * yd + ml * yd * thd * math.cos(th) + 0.5 * p.hinge_inertia * thd * thd
+    return kinetic + ml * p.g * math.cos(th)
+
+
+def derivative(p: CartPoleParams, x: State, u: float, a_y: float = 0.0, a_theta: float = 0.0) -> State:
+    """``dx/dt`` of eq. 14: eq. 2 plus the accelerations ``a_y`` on ẍ2 and ``a_theta`` on ẍ4."""
+    f1, f2, b1, b2 = terms(p, x[2], x[3])
+    return (x[1], f1 + b1 * u + a_y, x[3], f2 + b2 * u + a_theta)
+
+
+def rk4_step(p: CartPoleParams, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:
+    """One classical RK4 step of eq. 14 with ``u`` held constant (zero-order hold).
+
+    ``accel(t, y, y_dot, theta, theta_dot)`` returns the scenario's extra
+    accelerations; it is evaluated at every stage (times t, t+dt/2, t+dt/2, t+dt),
+    exactly as MuJoCo evaluates its passive-force callback under RK4.
+    """
+    h2 = 0.5 * dt
+    if accel is None:
+        k1 = derivative(p, x, u)
+        x2 = (x[0] + h2 * k1[0], x[1] + h2 * k1[1], x[2] + h2 * k1[2], x[3] + h2 * k1[3])
+        k2 = derivative(p, x2, u)
+        x3 = (x[0] + h2 * k2[0], x[1] + h2 * k2[1], x[2] + h2 * k2[2], x[3] + h2 * k2[3])
+        k3 = derivative(p, x3, u)
+        x4 = (x[0] + dt * k3[0], x[1] + dt * k3[1], x[2] + dt * k3[2], x[3] + dt * k3[3])
+        k4 = derivative(p, x4, u)
+    else:
+        k1 = derivative(p, x, u, *accel(t, *x))
+        x2 = (x[0] + h2 * k1[0], x[1] + h2 * k1[1], x[2] + h2 * k1[2], x[3] + h2 * k1[3])
+        k2 = derivative(p, x2, u, *accel(t + h2, *x2))
+        x3 = (x[0] + h2 * k2[0], x[1] + h2 * k2[1], x[2] + h2 * k2[2], x[3] + h2 * k2[3])
+        k3 = derivative(p, x3, u, *accel(t + h2, *x3))
+        x4 = (x[0] + dt * k3[0], x[1] + dt * k3[1], x[2] + dt * k3[2], x[3] + dt * k3[3])
+        k4 = derivative(p, x4, u, *accel(t + dt, *x4))
+    w = dt / 6.0
+    return (
+        x[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        x[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+    )
+
+
+def euler_step(p: CartPoleParams, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:
+    """One explicit Euler step (for the integrator comparison only)."""
+    a = accel(t, *x) if accel is not None else (0.0, 0.0)
+    k = derivative(p, x, u, *a)
+    return (x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3])
+
+
+def linearise(p: CartPoleParams) -> tuple[list[list[float]], list[float]]:
+    """``(A, B)`` of eq. 2 linearised about the upright equilibrium ``x = 0, u = 0``."""
+    ml = p.m * p.lc
+    inertia = p.hinge_inertia
+    det = (p.M + p.m) * inertia - ml * ml
+    a_y = -ml * ml * p.g / det
+    a_th = (p.M + p.m) * ml * p.g / det
+    A = [[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, a_y, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, a_th, 0.0]]
+    B = [0.0, inertia / det, 0.0, -ml / det]
+    return A, B

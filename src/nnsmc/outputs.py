@@ -1,0 +1,117 @@
+"""Writing results: atomic files, output directories, trajectory CSV, JSON.
+
+Every file is written to a temporary name in the same directory and renamed
+when complete, so an interrupted command never leaves a file that looks
+finished.  An existing, non-empty output directory is refused unless
+``overwrite`` is set.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError, RunFailed
+
+
+def prepare_dir(path: str | Path, overwrite: bool = False) -> Path:
+    """Create ``path``; refuse a non-empty existing directory unless ``overwrite``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"output path {path} exists and is not a directory")
+    if path.is_dir() and any(path.iterdir()) and not overwrite:
+        raise InputError(f"output directory {path} is not empty; pass --overwrite to replace its files")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output directory {path}: {exc.strerror}") from None
+    return path
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    path = Path(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    return path
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    return obj
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    return write_atomic(path, json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n")
+
+
+def format_csv(columns: tuple[str, ...], data: np.ndarray) -> str:
+    """CSV text with a header; floats in shortest round-trip form (``repr``)."""
+    out = io.StringIO()
+    out.write(",".join(columns) + "\n")
+    for row in data.tolist():
+        out.write(",".join(repr(v) for v in row) + "\n")
+    return out.getvalue()
+
+
+def write_trajectory(path: str | Path, columns: tuple[str, ...], data: np.ndarray) -> Path:
+    return write_atomic(path, format_csv(columns, data))
+
+
+def read_trajectory(path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:
+    """Read a ``trajectory.csv`` written by :func:`write_trajectory`."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"trajectory not found: {path}")
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip()
+        if not header.startswith("t,y,y_dot,theta,theta_dot,u"):
+            raise InputError(f"{path} is not an nnsmc trajectory (unexpected header)")
+        try:
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise InputError(f"{path} is not a readable trajectory: {exc}") from None
+    columns = tuple(header.split(","))
+    if data.shape[1] != len(columns):
+        raise InputError(f"{path}: {data.shape[1]} columns of data for {len(columns)} names")
+    return columns, data
+
+
+def read_json(path: str | Path) -> Any:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"file not found: {path}") from None
+    except json.JSONDecodeError as exc:
+        raise RunFailed(f"{path} is not valid JSON: {exc}") from None

@@ -1,0 +1,130 @@
+"""Parameter declarations: every tunable number in one place, with its source.
+
+Each parameter is a :class:`Param` that knows its default, whether that
+default comes from the ``paper`` or is ``chosen`` by nnsmc (with the reason),
+and what values are allowed.  Values that enter from the command line, a TOML
+file or the Python API are checked here, once, by :meth:`Param.parse`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import InputError
+
+SOURCES = ("paper", "chosen", "user")
+
+
+@dataclass(frozen=True)
+class Param:
+    """Declaration of one parameter.
+
+    Parameters
+    ----------
+    default : object
+        Default value (``None`` allowed where ``optional``).
+    source : {"paper", "chosen"}
+        Where the default comes from.
+    doc : str
+        Meaning and unit; for ``chosen`` defaults, also why.
+    kind : {"float", "int", "str", "bool"}
+    check : {"finite", "positive", "nonneg", "negative", "any"}
+        Constraint on numeric values.
+    choices : tuple of str
+        Allowed values of a ``str`` parameter.
+    optional : bool
+        ``None`` (written ``none`` on the command line) is allowed.
+    """
+
+    default: Any
+    source: str
+    doc: str
+    kind: str = "float"
+    check: str = "finite"
+    choices: tuple[str, ...] = ()
+    optional: bool = False
+
+    def parse(self, name: str, raw: Any) -> Any:
+        """Convert ``raw`` (a string from the CLI or a TOML value) and validate it."""
+        if raw is None or (isinstance(raw, str) and raw.strip().lower() in ("none", "null")):
+            if self.optional:
+                return None
+            raise InputError(f"{name} = {raw!r} is not allowed: a value is required")
+        if self.kind == "str":
+            value = str(raw).strip()
+            if self.choices and value not in self.choices:
+                raise InputError(f"{name} = {value!r} is not allowed: choose one of {', '.join(self.choices)}")
+            return value
+        if self.kind == "bool":
+            if isinstance(raw, bool):
+                return raw
+            text = str(raw).strip().lower()
+            if text in ("1", "true", "yes", "on"):
+                return True
+            if text in ("0", "false", "no", "off"):
+                return False
+            raise InputError(f"{name} = {raw!r} is not allowed: it must be true or false")
+        if isinstance(raw, bool):
+            raise InputError(f"{name} = {raw!r} is not allowed: it must be a number")
+        try:
+            value = int(raw) if self.kind == "int" else float(raw)
+        except (TypeError, ValueError):
+            kind = "an integer" if self.kind == "int" else "a number"
+            raise InputError(f"{name} = {raw!r} is not allowed: it must be {kind}") from None
+        if self.kind == "int" and isinstance(raw, float) and raw != int(raw):
+            raise InputError(f"{name} = {raw!r} is not allowed: it must be an integer")
+        self.validate(name, value)
+        return value
+
+    def validate(self, name: str, value: Any) -> None:
+        if self.kind in ("str", "bool") or (value is None and self.optional):
+            return
+        if not math.isfinite(value):
+            raise InputError(f"{name} = {value!r} is not allowed: it must be finite")
+        rule = {
+            "positive": (value > 0, "> 0"),
+            "nonneg": (value >= 0, ">= 0"),
+            "negative": (value < 0, "< 0"),
+        }.get(self.check)
+        if rule is not None and not rule[0]:
+            raise InputError(f"{name} = {value!r} is not allowed: it must be {rule[1]}")
+
+
+def parse_vector(name: str, raw: Any, length: int) -> tuple[float, ...]:
+    """Parse ``"a,b,c,d"`` (or a TOML list) into ``length`` finite floats."""
+    items = raw.split(",") if isinstance(raw, str) else list(raw) if isinstance(raw, (list, tuple)) else None
+    if items is None or len(items) != length:
+        raise InputError(f"{name} = {raw!r} is not allowed: it must be {length} comma-separated numbers")
+    out = []
+    for item in items:
+        try:
+            v = float(item)
+        except (TypeError, ValueError):
+            raise InputError(f"{name} = {raw!r} is not allowed: {item!r} is not a number") from None
+        if not math.isfinite(v):
+            raise InputError(f"{name} = {raw!r} is not allowed: every entry must be finite")
+        out.append(v)
+    return tuple(out)
+
+
+# --- the nominal cart-pendulum (section 6) ----------------------------------
+PLANT_PARAMS: dict[str, Param] = {
+    "M": Param(20.0, "paper", "cart mass M0 [kg]", check="positive"),
+    "m": Param(1.8, "paper", "pendulum (bob) mass m0 [kg]", check="positive"),
+    "L": Param(0.3, "paper", "pendulum length L0, hinge to bob [m]", check="positive"),
+    "g": Param(9.81, "chosen", "gravity [m/s^2]; the paper gives none, 9.81 is the usual value", check="positive"),
+    "J": Param(0.0, "paper", "pendulum inertia about its centre of mass [kg m^2]; 0 = the paper's point mass", check="nonneg"),
+    "l": Param(None, "paper", "hinge to centre of mass [m]; none = L (the paper's point mass)", check="positive", optional=True),
+}
+
+# --- the run ------------------------------------------------------------------
+RUN_PARAMS: dict[str, Param] = {
+    "dt": Param(0.001, "chosen", "time step of the plant and the controller [s]; 1 ms resolves the pendulum (sqrt(g/L) ~ 6 rad/s) and matches MuJoCo's RK4 twin to 1e-7", check="positive"),
+    "duration": Param(20.0, "chosen", "simulated time [s]; the paper's figures span about 20 s", check="positive"),
+    "yd": Param(2.0, "paper", "target cart position [m] (section 6)"),
+    "mass_scale": Param(1.0, "chosen", "true M and m are the nominal ones times this (0.8 and 1.2 are the paper's 20 % error)", check="positive"),
+    "theta_limit": Param(math.pi / 2, "chosen", "|theta| [rad] beyond which a stabilising run has failed: the pendulum is below horizontal", check="positive"),
+}
+X0_DEFAULT = (0.0, 0.0, 0.1, 0.0)  # paper, section 6

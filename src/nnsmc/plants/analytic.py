@@ -1,0 +1,55 @@
+"""The analytic plant: eq. 14 integrated with fixed-step RK4 (or Euler)."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+from ..model import CartPoleParams, State, euler_step, rk4_step
+from ..scenarios import Scenario
+
+INTEGRATORS = {"rk4": rk4_step, "euler": euler_step}
+
+
+class AnalyticPlant:
+    """Eq. 14 with the true parameters ``params`` and the scenario's disturbances.
+
+    Parameters
+    ----------
+    params : CartPoleParams
+        True plant parameters (mass error already applied).
+    scenario : Scenario
+        Disturbance terms; evaluated at every integrator stage.
+    dt : float
+        Time step [s].
+    integrator : {"rk4", "euler"}
+    """
+
+    name = "analytic"
+
+    def __init__(self, params: CartPoleParams, scenario: Scenario, dt: float, integrator: str = "rk4") -> None:
+        if integrator not in INTEGRATORS:
+            raise InputError(f"unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}")
+        self.params = params
+        self.scenario = scenario
+        self.dt = float(dt)
+        self._step = INTEGRATORS[integrator]
+        self._accel = scenario.accel if scenario.active else None
+        self._x: State = (0.0, 0.0, 0.0, 0.0)
+        self._k = 0
+
+    def reset(self, x0: State) -> None:
+        self._x = tuple(float(v) for v in x0)  # type: ignore[assignment]
+        self._k = 0
+
+    def step(self, u: float) -> None:
+        # Time from the step count, never accumulated (STYLE: drive by step count).
+        self._x = self._step(self.params, self._x, u, self._k * self.dt, self.dt, self._accel)
+        self._k += 1
+
+    def state(self) -> State:
+        return self._x
+
+    def fault(self) -> str | None:
+        return None
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,200 @@
+"""The MuJoCo plant: ``models/cartpole.xml`` stepped by MuJoCo.
+
+The controller reads ``qpos``/``qvel`` and writes ``ctrl``; the scenario's
+accelerations enter through MuJoCo's passive-force callback as generalised
+forces ``M(q) a``, so that ``qacc`` gains exactly ``a`` at every RK4 stage,
+as in the analytic model.  MuJoCo's callbacks are process-wide: only one
+perturbed MuJoCo plant can be stepped at a time in a process (a second one
+raises instead of silently sharing the callback).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..errors import InputError, ModelError
+from ..model import CartPoleParams, State
+from ..scenarios import Scenario
+
+MODEL_PATH = Path(__file__).resolve().parents[3] / "models" / "cartpole.xml"
+# MuJoCo rejects a body with exactly zero inertia; this is the bob's about its centre
+# (relative error in the hinge inertia 6e-12 for the paper's m L²).
+POINT_INERTIA = 1e-12
+
+
+def model_path() -> Path:
+    """Path of the packaged MJCF twin (``models/cartpole.xml``)."""
+    if MODEL_PATH.is_file():
+        return MODEL_PATH
+    raise ModelError(f"the MJCF twin is missing: {MODEL_PATH}")
+
+
+def load_spec(path: str | Path | None = None) -> mujoco.MjSpec:
+    """Parse an MJCF file into an editable :class:`mujoco.MjSpec`."""
+    path = Path(path) if path is not None else model_path()
+    if not path.is_file():
+        raise ModelError(f"MJCF file not found: {path}")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo raises ValueError with a multi-line message
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"cannot load MJCF {path}: {first}") from None
+
+
+INTEGRATORS = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER}
+
+
+def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path: str | Path | None = None,
+                integrator: str = "rk4") -> mujoco.MjModel:
+    """Compile the twin with the given physical parameters.
+
+    The parameters are written into the :class:`mujoco.MjSpec` and the model is
+    recompiled: writing ``model.body_mass`` alone can be silently ignored by
+    derived quantities (STYLE.md).
+    """
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"dt = {dt!r} is not allowed: it must be a finite number > 0")
+    spec = load_spec(path)
+    try:
+        cart, pole = spec.body("cart"), spec.body("pole")
+        rod, bob = spec.geom("rod"), spec.geom("bob")
+    except Exception:
+        raise ModelError("the MJCF twin must have bodies 'cart', 'pole' and geoms 'rod', 'bob'") from None
+    if cart is None or pole is None or rod is None or bob is None:
+        raise ModelError("the MJCF twin must have bodies 'cart', 'pole' and geoms 'rod', 'bob'")
+    cart.mass = params.M
+    pole.mass = params.m
+    pole.ipos = [0.0, 0.0, params.lc]
+    inertia = params.J if params.J > 0 else POINT_INERTIA
+    pole.inertia = [inertia, inertia, inertia]
+    rod.fromto = [0.0, 0.0, 0.0, 0.0, 0.0, params.L]
+    bob.pos = [0.0, 0.0, params.L]
+    spec.option.gravity = [0.0, 0.0, -params.g]
+    spec.option.timestep = dt
+    if integrator not in INTEGRATORS:
+        raise InputError(f"unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}")
+    spec.option.integrator = INTEGRATORS[integrator]
+    for name in ("target", "target_post"):
+        site = spec.site(name)
+        if site is not None:
+            site.pos = [yd, site.pos[1], site.pos[2]]
+    try:
+        return spec.compile()
+    except Exception as exc:
+        raise ModelError(f"cannot compile the MJCF twin: {str(exc).strip().splitlines()[0]}") from None
+
+
+def full_mass_matrix(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """Dense mass matrix at ``data``'s current position (after ``mj_forward``)."""
+    out = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, out)
+    return out
+
+
+class MujocoPlant:
+    """The MJCF twin with the true parameters and the scenario's disturbances.
+
+    Parameters
+    ----------
+    params : CartPoleParams
+        True plant parameters (mass error applied).
+    scenario : Scenario
+        Disturbance terms, applied through ``mjcb_passive`` at every RK4 stage.
+    dt : float
+        MuJoCo time step [s].
+    yd : float
+        Target position, only moves the visual marker.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, params: CartPoleParams, scenario: Scenario, dt: float, yd: float = 2.0,
+                 path: str | Path | None = None, integrator: str = "rk4") -> None:
+        self.params = params
+        self.scenario = scenario
+        self.dt = float(dt)
+        self.model = build_model(params, dt, yd, path, integrator)
+        self.data = mujoco.MjData(self.model)
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
+        self._callback_installed = False
+        self._last_time = 0.0
+        self._fault: str | None = None
+        self._accel_buf = np.zeros(2)
+        self._force_buf = np.zeros(2)
+
+    # --- disturbance injection -------------------------------------------------
+    def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        a_y, a_th = self.scenario.accel(data.time, data.qpos[0], data.qvel[0], data.qpos[1], data.qvel[1])
+        self._accel_buf[0] = a_y
+        self._accel_buf[1] = a_th
+        mujoco.mj_mulM(model, data, self._force_buf, self._accel_buf)
+        data.qfrc_passive[:] += self._force_buf
+
+    def _install(self) -> None:
+        if not self.scenario.active or self._callback_installed:
+            return
+        if mujoco.get_mjcb_passive() is not None:
+            raise InputError("another perturbed MuJoCo plant is active in this process (mjcb_passive is in use)")
+        mujoco.set_mjcb_passive(self._passive)
+        self._callback_installed = True
+
+    def close(self) -> None:
+        """Remove the process-wide callback.  Safe to call twice."""
+        if self._callback_installed:
+            mujoco.set_mjcb_passive(None)
+            self._callback_installed = False
+
+    def __enter__(self) -> "MujocoPlant":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # last resort; the runner closes explicitly
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # --- Plant protocol --------------------------------------------------------
+    def reset(self, x0: State) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self._qpos[0], self._qpos[1] = x0[0], x0[2]
+        self._qvel[0], self._qvel[1] = x0[1], x0[3]
+        self._install()
+        mujoco.mj_forward(self.model, self.data)
+        self._last_time = self.data.time
+        self._fault = None
+
+    def step(self, u: float) -> None:
+        self._ctrl[0] = u
+        mujoco.mj_step(self.model, self.data)
+        # MuJoCo resets the simulation (time back to 0) on a bad state and only
+        # counts a warning; time not advancing is the cheap per-step tell.
+        t = self.data.time
+        if not t > self._last_time:
+            self._fault = self.warnings() or "MuJoCo reset the simulation"
+        self._last_time = t
+
+    def state(self) -> State:
+        q = self._qpos.tolist()
+        v = self._qvel.tolist()
+        return (q[0], v[0], q[1], v[1])
+
+    def fault(self) -> str | None:
+        return self._fault
+
+    def warnings(self) -> str | None:
+        """MuJoCo's warning counters as one line, or ``None`` if there are none."""
+        found = []
+        for i in range(int(mujoco.mjtWarning.mjNWARNING)):
+            n = self.data.warning[i].number
+            if n:
+                found.append(f"{mujoco.mjtWarning(i).name} x{n}")
+        return ("MuJoCo warning: " + ", ".join(found)) if found else None

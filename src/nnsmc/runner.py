@@ -1,0 +1,149 @@
+"""The closed loop, identical for both plants.
+
+Per step k (t_k = k dt, never accumulated): measure x_k, stop if it is
+non-finite or (stabilising controllers) |theta| > theta_limit, compute u_k once,
+record (t_k, x_k, u_k, signals), then advance the plant one step with u_k held
+(zero-order hold).  Row k of the trajectory is therefore the state at t_k and
+the force held from t_k to t_{k+1}; the last row's force is computed but never
+applied.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import metrics as metrics_mod
+from .config import RunConfig
+from .controllers import Controller, controller_class
+from .model import State
+from .plants import Plant
+from .plants.analytic import AnalyticPlant
+
+BASE_COLUMNS = ("t", "y", "y_dot", "theta", "theta_dot", "u")
+
+
+@dataclass
+class RunResult:
+    """Trajectory, metrics and failure information of one run."""
+
+    columns: tuple[str, ...]
+    data: np.ndarray
+    metrics: dict[str, Any]
+    reason: str | None = None
+    config: RunConfig | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.data[:, 0]
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.data[:, 1:5]
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.data[:, 5]
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self.metrics["diverged"])
+
+
+def make_plant(cfg: RunConfig, integrator: str = "rk4") -> Plant:
+    """The true plant of ``cfg`` (nominal parameters with the mass error, plus the scenario)."""
+    dt = cfg.run["dt"].value
+    if cfg.plant == "mujoco":
+        from .plants.mujoco_plant import MujocoPlant  # imports mujoco only when needed
+
+        return MujocoPlant(cfg.true_params(), cfg.scenario_obj(), dt, yd=cfg.run["yd"].value, integrator=integrator)
+    return AnalyticPlant(cfg.true_params(), cfg.scenario_obj(), dt, integrator=integrator)
+
+
+def make_controller(cfg: RunConfig) -> Controller:
+    """The controller of ``cfg``, built on the *nominal* plant only."""
+    cls = controller_class(cfg.controller)
+    return cls(cfg.controller_params(), cfg.nominal_params(), cfg.run["dt"].value, cfg.run["yd"].value)
+
+
+def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, dt: float, yd: float,
+             theta_limit: float | None = None) -> RunResult:
+    """Run ``n_steps`` steps of the closed loop and return the trajectory and metrics.
+
+    Parameters
+    ----------
+    plant : Plant
+        True plant; must have been built with time step ``dt``.
+    controller : Controller
+        Sees only ``(t, x)``.
+    x0 : tuple of 4 floats
+    n_steps : int
+        Number of steps; the trajectory has ``n_steps + 1`` rows unless the run fails.
+    theta_limit : float, optional
+        Failure threshold on |theta| for stabilising controllers; ``None`` disables it.
+    """
+    names = tuple(controller.signal_names)
+    rows: list[tuple[float, ...]] = []
+    append = rows.append
+    reason: str | None = None
+    lim = theta_limit if (theta_limit is not None and controller.stabilising) else math.inf
+    plant.reset(x0)
+    controller.reset()
+    step = plant.step
+    state = plant.state
+    try:
+        for k in range(n_steps + 1):
+            t = k * dt
+            x = state()
+            y, yv, th, thv = x
+            s = y + yv + th + thv
+            if s - s != 0.0:  # NaN or inf anywhere in x
+                reason = "non-finite state"
+                append((t, y, yv, th, thv, math.nan) + tuple(math.nan for _ in names))
+                break
+            if not abs(th) <= lim:
+                reason = f"|theta| = {abs(th):.3g} rad exceeds theta_limit = {lim:.3g} rad"
+                append((t, y, yv, th, thv, math.nan) + tuple(math.nan for _ in names))
+                break
+            u = controller(t, x)
+            if u - u != 0.0:
+                reason = f"controller returned a non-finite force ({u})"
+                append((t, y, yv, th, thv, math.nan) + controller.signals)
+                break
+            append((t, y, yv, th, thv, u) + controller.signals)
+            if k == n_steps:
+                break
+            step(u)
+            fault = plant.fault()
+            if fault is not None:
+                reason = fault
+                # After a MuJoCo reset the state is meaningless: record it as NaN.
+                append(((k + 1) * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + tuple(math.nan for _ in names))
+                break
+    finally:
+        plant.close()
+    data = np.array(rows, dtype=float)
+    diverged = reason is not None
+    t_fail = float(data[-1, 0]) if diverged else None
+    m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)
+    m["reason"] = reason
+    return RunResult(columns=BASE_COLUMNS + names, data=data, metrics=m, reason=reason)
+
+
+def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:
+    """Build the plant and controller of ``cfg`` and simulate."""
+    plant = make_plant(cfg, integrator)
+    controller = make_controller(cfg)
+    result = simulate(
+        plant, controller, cfg.run["x0"].value, cfg.n_steps,
+        dt=cfg.run["dt"].value, yd=cfg.run["yd"].value, theta_limit=cfg.run["theta_limit"].value,
+    )
+    result.config = cfg
+    return result
