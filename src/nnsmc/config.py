@@ -224,6 +224,12 @@ def resolve(
     cfg.run["x0"] = Value(tuple(x0_value), x0_source)
 
     # Cross-parameter checks, done once here where the values enter.
-    cfg.nominal_params()  # validates masses, lengths
+    nominal = cfg.nominal_params()  # validates masses, lengths
+    # Design values that depend on the nominal plant (e.g. alpha1 = 2/L²).
+    for name, val in cfg.gains.items():
+        if callable(val.value):
+            value = float(val.value(nominal))
+            cls.PARAMS[name].validate(name, value)
+            cfg.gains[name] = Value(value, val.source)
     steps_for(cfg.run["duration"].value, cfg.run["dt"].value)
     return cfg

@@ -5,8 +5,13 @@ from __future__ import annotations
 from ..errors import InputError
 from .base import Controller
 from .openloop import NoForce, Sine
+from .iansmc import IANSMC
+from .nnsmc_ctrl import NNSMC
+from .smc import HierarchicalSMC, SaturatedSMC
 
-REGISTRY: dict[str, type[Controller]] = {cls.name: cls for cls in (NoForce, Sine)}
+REGISTRY: dict[str, type[Controller]] = {
+    cls.name: cls for cls in (NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC)
+}
 
 
 def register(cls: type[Controller]) -> type[Controller]:

@@ -1,0 +1,92 @@
+"""Indirect adaptive RBF-network sliding-mode control (IANSMC), eq. 18-22 and 29.
+
+    u = ueq + (-Psi_bar - eta · sw(S)) / (alpha1 b1 + alpha2 b2)      (eq. 18, 21-22)
+    Psi_bar = W · phi(S),  phi_j(S) = exp(-(S - m_j)² / sigma_j²)      (eq. 15, 19)
+
+with nominal ``f, b`` only (NOTES: eq. 18's ``b1, b2`` are nominal too).  The
+network estimates the lumped uncertainty ``Psi`` of eq. 17 and adapts online by
+eq. 29 with the sign that makes eq. 31 cancel (NOTES: the printed one does not):
+
+    dW_j/dt     = +eta1 · S · phi_j
+    dm_j/dt     = +eta2 · S · W_j · d phi_j / d m_j
+    dsigma_j/dt = +eta3 · S · W_j · d phi_j / d sigma_j
+
+``adapt_sign = "printed"`` flips all three (eq. 29 as printed).  The laws are
+integrated with explicit Euler at the control period; widths are kept above
+``sigma_min`` (a projection the paper does not state; without it a width can
+cross zero and the basis becomes undefined).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import State
+from ..params import Param
+from .rbf import basis_scalar
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, HierarchicalSMC, switching
+
+
+class IANSMC(HierarchicalSMC):
+    """Indirect adaptive neural-network SMC."""
+
+    name = "iansmc"
+    summary = "indirect adaptive RBF-network SMC (W, centres, widths adapted online), eq. 18-29"
+    signal_names = ("S", "ueq", "usw", "psi_bar", "w_norm", "m_mean", "sigma_mean")
+    PARAMS = {
+        **SURFACE_PARAMS,
+        "eta": Param(1.0, "chosen", "switching gain eta of eq. 18; half of SMC's since the network carries part of the uncertainty", check="positive"),
+        "phi": Param(0.05, "chosen", "boundary-layer half-width when switch = sat", check="positive"),
+        "switch": Param("sat", "chosen", "switching function: sign (eq. 18 as printed) or sat(S/phi)", kind="str", choices=("sign", "sat")),
+        "eta1": Param(1.0, "chosen", "adaptation gain of the weights W (larger values over-learn during the reaching phase, see docs/design.md)", check="positive"),
+        "eta2": Param(1.0, "chosen", "adaptation gain of the centres m", check="nonneg"),
+        "eta3": Param(1.0, "chosen", "adaptation gain of the widths sigma", check="nonneg"),
+        "rbf_nodes": Param(5, "chosen", "number k of hidden nodes", kind="int", check="positive"),
+        "rbf_span": Param(1.0, "chosen", "initial centres evenly spaced on [-span, span] (units of S)", check="positive"),
+        "rbf_width": Param(0.5, "chosen", "initial width sigma of every node (units of S)", check="positive"),
+        "rbf_w0": Param(0.0, "chosen", "initial weight of every node (no offline learning)"),
+        "sigma_min": Param(0.05, "chosen", "projection: widths never shrink below this", check="positive"),
+        "adapt_sign": Param("proof", "chosen", "sign of eq. 29: proof (makes eq. 31 cancel) or printed", kind="str", choices=("proof", "printed")),
+    }
+    DESIGNS = {"default": DEFAULT_SURFACE, "paper": PAPER_SURFACE}
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        p = self.p
+        self.switch = p["switch"]
+        self.eta1, self.eta2, self.eta3 = float(p["eta1"]), float(p["eta2"]), float(p["eta3"])
+        self.sign = 1.0 if p["adapt_sign"] == "proof" else -1.0
+        self.sigma_min = float(p["sigma_min"])
+        self.reset()
+
+    def reset(self) -> None:
+        k = int(self.p["rbf_nodes"])
+        span = float(self.p["rbf_span"])
+        self.W = np.full(k, float(self.p["rbf_w0"]))
+        self.m = np.linspace(-span, span, k) if k > 1 else np.zeros(1)
+        self.sigma = np.full(k, float(self.p["rbf_width"]))
+
+    def network(self, s: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """``Psi_bar(S)`` and the activations and gradients at the current parameters."""
+        phi, dm, ds = basis_scalar(s, self.m, self.sigma)
+        return float(self.W @ phi), phi, dm, ds
+
+    def adapt(self, s: float, phi: np.ndarray, dm: np.ndarray, ds: np.ndarray) -> None:
+        """One explicit-Euler step of eq. 29 (corrected sign unless ``adapt_sign = printed``)."""
+        g = self.sign * self.dt * s
+        w_old = self.W
+        self.W = w_old + g * self.eta1 * phi
+        if self.eta2:
+            self.m = self.m + g * self.eta2 * w_old * dm
+        if self.eta3:
+            self.sigma = np.maximum(self.sigma + g * self.eta3 * w_old * ds, self.sigma_min)
+
+    def __call__(self, t: float, x: State) -> float:
+        s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
+        psi_bar, phi, dm, ds = self.network(s)
+        usw = -self.eta * switching(self.switch, s, self.phi) / gs
+        u = ueq - psi_bar / gs + usw
+        self.signals = (s, ueq, usw, psi_bar, float(np.sqrt(self.W @ self.W)),
+                        float(self.m.mean()), float(self.sigma.mean()))
+        self.adapt(s, phi, dm, ds)
+        return u

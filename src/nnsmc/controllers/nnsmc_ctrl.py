@@ -1,0 +1,98 @@
+"""NN sliding-mode control (NNSMC), eq. 32-36.
+
+    u = ueq_NN(z) - K · sw(S) · sign(g_S)          (eq. 34-36)
+
+An RBF network learns the equivalent control online from the state; the paper
+gives neither the input nor the learning rule, so (docs/design.md):
+
+* input ``z = (e2, e3, e4) = (y_dot, theta, theta_dot)``: eq. 8's ueq depends on
+  exactly these (not on e1), scaled by the ``rbf_span_*`` and laid on a regular
+  grid of ``rbf_per_dim`` centres per dimension;
+* target: the equivalent control the *true* plant needed over the last step,
+  measured from the sliding variable.  ``Ṡ = g_S (u - ueq)`` gives
+  ``ueq_meas = u_{k-1} - (S_k - S_{k-1}) / (dt g_S0)``, with the nominal ``g_S0``
+  (the only model knowledge used; a 20 % error in it biases the target by
+  20 % of ``u - ueq``, which vanishes on the surface).  Unlike eq. 8 on the
+  nominal model, this target contains the mass error and the disturbances;
+* rule: normalised least mean squares, ``W += gamma e phi / (|phi|² + 1e-9)``,
+  ``e = ueq_meas - W·phi``, stable for ``0 < gamma < 2`` (per step).
+
+``sign(g_S)`` makes ``-K sw(S)`` push S towards zero for either sign of the
+surface weights; for the default design ``g_S > 0`` near upright and the term is
+the paper's ``-K sw(S)``.  The weights start at zero (no offline phase).  The
+model-based ``ueq`` (eq. 8 on the nominal model) is computed only as a signal,
+for Fig. 14; it is never applied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import State
+from ..params import Param
+from .base import Controller
+from .rbf import basis, grid_centres
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, switching
+from ..surface import Surface
+
+
+class NNSMC(Controller):
+    """NN-equivalent-control sliding-mode controller."""
+
+    name = "nnsmc"
+    summary = "RBF network learns the equivalent control online, plus -K sw(S), eq. 32-36"
+    signal_names = ("S", "ueq", "ueq_nn", "usw", "w_norm")
+    PARAMS = {
+        **SURFACE_PARAMS,
+        "K": Param(20.0, "chosen", "switching gain K of eq. 34 [N]", check="positive"),
+        "phi": Param(0.05, "chosen", "boundary-layer half-width when switch = sat", check="positive"),
+        "switch": Param("sat", "chosen", "switching function: sign (eq. 34 as printed) or sat(S/phi)", kind="str", choices=("sign", "sat")),
+        "gamma": Param(0.1, "chosen", "NLMS step size per control step, 0 < gamma < 2 (time constant ~ dt/gamma)", check="positive"),
+        "rbf_per_dim": Param(3, "chosen", "centres per input dimension (k = per_dim³ nodes)", kind="int", check="positive"),
+        "rbf_span_ydot": Param(1.0, "chosen", "centres of y_dot on [-span, span] [m/s]", check="positive"),
+        "rbf_span_theta": Param(0.3, "chosen", "centres of theta on [-span, span] [rad]", check="positive"),
+        "rbf_span_thetadot": Param(1.5, "chosen", "centres of theta_dot on [-span, span] [rad/s]", check="positive"),
+        "rbf_width": Param(1.0, "chosen", "width of every node in the scaled input (z / span)", check="positive"),
+    }
+    DESIGNS = {"default": DEFAULT_SURFACE, "paper": PAPER_SURFACE}
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        p = self.p
+        self.surf = Surface(p["c1"], p["c2"], p["alpha1"], p["alpha2"])
+        self.K = float(p["K"])
+        self.phi = float(p["phi"])
+        self.switch = p["switch"]
+        self.gamma = float(p["gamma"])
+        self.scale = 1.0 / np.array([p["rbf_span_ydot"], p["rbf_span_theta"], p["rbf_span_thetadot"]], dtype=float)
+        self.centres = grid_centres((1.0, 1.0, 1.0), int(p["rbf_per_dim"]))
+        self.widths = np.full(len(self.centres), float(p["rbf_width"]))
+        self.reset()
+
+    def surface(self) -> dict[str, float]:
+        s = self.surf
+        return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
+
+    def reset(self) -> None:
+        self.W = np.zeros(len(self.centres))
+        self._prev: tuple[float, float, float, np.ndarray] | None = None  # (S, u, g_S, phi) of the last step
+
+    def features(self, x: State) -> np.ndarray:
+        return basis(np.array((x[1], x[2], x[3])) * self.scale, self.centres, self.widths)
+
+    def __call__(self, t: float, x: State) -> float:
+        s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
+        phi = self.features(x)
+        ueq_nn = float(self.W @ phi)
+        sgn = 1.0 if gs > 0 else -1.0
+        usw = -self.K * switching(self.switch, s, self.phi) * sgn
+        if self._prev is not None:
+            s0, u0, gs0, phi0 = self._prev
+            target = u0 - (s - s0) / (self.dt * gs0)
+            err = target - float(self.W @ phi0)
+            self.W = self.W + (self.gamma * err / (float(phi0 @ phi0) + 1e-9)) * phi0
+            ueq_nn = float(self.W @ phi)
+        u = ueq_nn + usw
+        self._prev = (s, u, gs, phi)
+        self.signals = (s, ueq, ueq_nn, usw, float(np.sqrt(self.W @ self.W)))
+        return u

@@ -1,0 +1,130 @@
+"""Hierarchical sliding surfaces (eq. 4-8) and their admissibility.
+
+``s1 = c1 e1 + e2``, ``s2 = c2 e3 + e4``, ``S = alpha1 s1 + alpha2 s2`` with
+``e = x - x_d``, ``x_d = (yd, 0, 0, 0)``.  The equivalent control (eq. 8,
+simplified with ``b_i ueq_i = -(c_i ė_i + f_i)``) is
+
+    ueq = -(alpha1 (c1 e2 + f1) + alpha2 (c2 e4 + f2)) / (alpha1 b1 + alpha2 b2)
+
+A surface is *admissible* when the dynamics that remain on ``S = 0`` (the zero
+dynamics) are stable at upright and ``g_S = alpha1 b1 + alpha2 b2`` does not
+vanish near it.  For the point-mass pendulum the zero dynamics linearised at
+upright have the characteristic polynomial (derivation in docs/design.md)
+
+    (r - L) s³ + (r c2 - L c1) s² + g s + g c1,   r = alpha2 / alpha1,
+
+stable iff ``r > L`` and ``c2 > c1 > 0``; the paper's ``alpha1 = 2/L²,
+alpha2 = 1`` gives ``r = L²/2 < L``: unstable for every ``c1, c2``.
+:func:`admissibility` does not rely on that formula: it linearises the
+closed loop numerically for any (also distributed-mass) pendulum.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import CartPoleParams, State, linearise, terms
+
+
+@dataclass(frozen=True)
+class Surface:
+    """Second-level sliding surface ``S = alpha1 (c1 e1 + e2) + alpha2 (c2 e3 + e4)``."""
+
+    c1: float
+    c2: float
+    alpha1: float
+    alpha2: float
+
+    def row(self) -> np.ndarray:
+        """``S = C e`` with this ``C``."""
+        return np.array([self.alpha1 * self.c1, self.alpha1, self.alpha2 * self.c2, self.alpha2])
+
+    def value(self, x: State, yd: float) -> float:
+        return self.alpha1 * (self.c1 * (x[0] - yd) + x[1]) + self.alpha2 * (self.c2 * x[2] + x[3])
+
+    def equivalent(self, p: CartPoleParams, x: State, yd: float) -> tuple[float, float, float]:
+        """``(S, ueq, g_S)`` at state ``x`` for the model ``p`` (eq. 4-8)."""
+        f1, f2, b1, b2 = terms(p, x[2], x[3])
+        a1, a2 = self.alpha1, self.alpha2
+        s = a1 * (self.c1 * (x[0] - yd) + x[1]) + a2 * (self.c2 * x[2] + x[3])
+        gs = a1 * b1 + a2 * b2
+        ueq = -(a1 * (self.c1 * x[1] + f1) + a2 * (self.c2 * x[3] + f2)) / gs
+        return s, ueq, gs
+
+
+def gain_sign_change_angles(surface: Surface, p: CartPoleParams) -> list[float]:
+    """Angles θ in (-π, π] where ``alpha1 b1 + alpha2 b2 = 0`` (the law is singular).
+
+    ``alpha1 b1 + alpha2 b2 = (alpha1 I - alpha2 m l cos θ) / D`` with ``I`` the
+    hinge inertia, so it vanishes where ``cos θ = alpha1 I / (alpha2 m l)``.
+    """
+    ml = p.m * p.lc
+    a1, a2 = surface.alpha1, surface.alpha2
+    if a2 == 0.0:
+        return [] if a1 != 0.0 else [float("nan")]
+    ratio = a1 * p.hinge_inertia / (a2 * ml)
+    if abs(ratio) > 1.0:
+        return []
+    th = math.acos(ratio)
+    return [0.0] if th == 0.0 else sorted({-th, th})
+
+
+def zero_dynamics(surface: Surface, p: CartPoleParams) -> np.ndarray:
+    """Eigenvalues of the dynamics restricted to ``S = 0``, linearised at upright.
+
+    With the equivalent control the closed loop ``ẋ = (A - B (CB)⁻¹ C A) x``
+    keeps ``S = C x`` constant; restricted to ``ker C`` (orthonormal basis N)
+    it is ``Nᵀ A_cl N``, whose 3 eigenvalues are returned.
+    """
+    A, B = (np.array(v, dtype=float) for v in linearise(p))
+    C = surface.row()
+    cb = float(C @ B)
+    if cb == 0.0:
+        return np.full(3, np.nan + 0j)
+    A_cl = A - np.outer(B, C @ A) / cb
+    # Orthonormal basis of ker C from the SVD.
+    _, _, vt = np.linalg.svd(C.reshape(1, 4))
+    N = vt[1:].T
+    return np.linalg.eigvals(N.T @ A_cl @ N)
+
+
+def admissibility(surface: Surface, p: CartPoleParams, margin: float = 0.0) -> dict[str, Any]:
+    """Is ``surface`` usable on the plant ``p``?
+
+    Returns
+    -------
+    dict
+        ``stable`` (all zero-dynamics eigenvalues have real part < -margin and the
+        law is not singular at upright), ``eigenvalues`` ([re, im] pairs),
+        ``singular_theta`` (angles in rad where the law is singular),
+        ``gain_at_upright`` (``alpha1 b1 + alpha2 b2`` at θ = 0) and a one-line
+        ``reason``.
+    """
+    eig = zero_dynamics(surface, p)
+    sing = gain_sign_change_angles(surface, p)
+    _, _, b1, b2 = terms(p, 0.0, 0.0)
+    gain0 = surface.alpha1 * b1 + surface.alpha2 * b2
+    finite = bool(np.all(np.isfinite(eig)))
+    stable = finite and bool(np.all(eig.real < -margin)) and gain0 != 0.0
+    if not finite or gain0 == 0.0:
+        reason = "alpha1 b1 + alpha2 b2 vanishes at upright: the law is singular there"
+    elif not stable:
+        worst = eig[np.argmax(eig.real)]
+        reason = (f"the zero dynamics on S = 0 are unstable at upright (eigenvalue {worst.real:.4g}"
+                  f"{worst.imag:+.4g}j)")
+    else:
+        reason = "the zero dynamics on S = 0 are stable at upright"
+    if sing and stable:
+        reason += f"; the law is singular at |theta| = {abs(sing[-1]):.4g} rad"
+    order = np.lexsort((eig.imag, eig.real))
+    return {
+        "stable": stable,
+        "eigenvalues": [[float(eig[i].real), float(eig[i].imag)] for i in order],
+        "singular_theta": [float(v) for v in sing],
+        "gain_at_upright": float(gain0),
+        "reason": reason,
+    }
