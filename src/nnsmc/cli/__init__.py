@@ -11,9 +11,9 @@ import sys
 import traceback
 
 from ..errors import InputError, NnsmcError
-from . import crosscheck_cmd, run_cmd
+from . import crosscheck_cmd, reproduce_cmd, run_cmd, surface_cmd
 
-COMMANDS = [run_cmd, crosscheck_cmd]
+COMMANDS = [run_cmd, crosscheck_cmd, surface_cmd, reproduce_cmd]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,48 @@
+"""``nnsmc check-surface``: is a sliding surface admissible for the nominal plant?
+
+Linearises the dynamics restricted to S = 0 about upright and reports the
+eigenvalues, whether they are stable, and the angles where
+alpha1 b1 + alpha2 b2 vanishes (the law is singular there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ..config import parse_sets, resolve
+from ..surface import Surface, admissibility
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("check-surface", help="zero dynamics and singular angles of a sliding surface", description=__doc__)
+    for name in ("c1", "c2", "alpha1", "alpha2"):
+        p.add_argument(f"--{name}", default=None, help=f"{name} (default: the design's)")
+    p.add_argument("--design", default="default", help="design whose surface is the starting point: default or paper")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="nominal plant parameter, e.g. M=25")
+    p.add_argument("--json", action="store_true", help="print one JSON object (keys stable, eigenvalues, singular_theta, ...)")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    sets = parse_sets(args.set)
+    for name in ("c1", "c2", "alpha1", "alpha2"):
+        if getattr(args, name) is not None:
+            sets[name] = getattr(args, name)
+    cfg = resolve(controller="smc", design=args.design, sets=sets)
+    g = cfg.controller_params()
+    surf = Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"])
+    verdict = admissibility(surf, cfg.nominal_params())
+    verdict["surface"] = {k: g[k] for k in ("c1", "c2", "alpha1", "alpha2")}
+    verdict["nominal_plant"] = cfg.nominal_params().as_dict()
+    if args.json:
+        print(json.dumps(verdict))
+    else:
+        s = verdict["surface"]
+        print(f"surface c1={s['c1']:g} c2={s['c2']:g} alpha1={s['alpha1']:g} alpha2={s['alpha2']:g}: "
+              f"{'ADMISSIBLE' if verdict['stable'] else 'NOT ADMISSIBLE'}")
+        print("  zero-dynamics eigenvalues: " + ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in verdict["eigenvalues"]))
+        sing = verdict["singular_theta"]
+        print("  singular at theta = " + (", ".join(f"{v:.4g}" for v in sing) + " rad" if sing else "none"))
+        print(f"  {verdict['reason']}")
+    return 0 if verdict["stable"] else 1

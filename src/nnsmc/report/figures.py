@@ -1,0 +1,105 @@
+"""Figures of the reproduction (PNG, matplotlib's Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+COLORS = {"smc": "tab:red", "smc-sat": "tab:orange", "iansmc": "tab:blue", "nnsmc": "tab:green"}
+STYLE = {0.8: "--", 1.2: "-"}
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.part.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def _get(rec: dict, name: str) -> np.ndarray:
+    if name in rec["_extra"]:
+        return rec["_extra"][name]
+    return rec["_data"][:, rec["_columns"].index(name)]
+
+
+def compare(path: Path, records: list[dict], signal: str, title: str, ylabel: str, offset: float = 0.0,
+            legend_key=lambda r: f"{r['controller']} (mass x{r['mass_scale']:g})", xlim: float | None = None) -> Path:
+    """One signal of several runs against time."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for r in records:
+        y = _get(r, signal) - offset
+        ax.plot(_get(r, "t"), y, STYLE.get(r["mass_scale"], "-"), color=COLORS.get(r["controller"]), lw=1.2,
+                label=legend_key(r))
+    ax.set_title(title)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    if xlim:
+        ax.set_xlim(0, xlim)
+    ax.legend(fontsize=8, ncol=2)
+    return _save(fig, Path(path))
+
+
+def multi(path: Path, rec: dict, signals: list[tuple[str, str]], title: str, xlim: float | None = None) -> Path:
+    """Several signals of one run, one panel each."""
+    fig, axes = plt.subplots(len(signals), 1, figsize=(8, 2.2 * len(signals)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, (name, label) in zip(axes, signals):
+        ax.plot(_get(rec, "t"), _get(rec, name), lw=1.0)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t [s]")
+    if xlim:
+        axes[-1].set_xlim(0, xlim)
+    return _save(fig, Path(path))
+
+
+def overlay(path: Path, rec: dict, signals: list[tuple[str, str, str]], title: str, ylabel: str, xlim: float | None = None) -> Path:
+    """Several signals of one run on one axis (e.g. ueq, ueq_nn, ueq_true)."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for name, label, style in signals:
+        ax.plot(_get(rec, "t"), _get(rec, name), style, lw=1.2, label=label)
+    ax.set_title(title)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    if xlim:
+        ax.set_xlim(0, xlim)
+    ax.legend(fontsize=8)
+    return _save(fig, Path(path))
+
+
+def plant_difference(path: Path, pairs: list[tuple[str, np.ndarray, np.ndarray]]) -> Path:
+    """|theta_analytic - theta_mujoco| against time for several runs (log scale)."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, t, d in pairs:
+        ax.semilogy(t, np.maximum(d, 1e-16), lw=1.0, label=label)
+    ax.set_title("Analytic model vs MuJoCo twin, same closed loop: |dtheta|")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("|theta_analytic - theta_mujoco| [rad]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    return _save(fig, Path(path))
+
+
+def claims_bar(path: Path, values: dict[str, Any], title: str, ylabel: str, log: bool = False) -> Path:
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    names = [k for k, v in values.items() if v is not None]
+    vals = [values[k] for k in names]
+    ax.bar(names, vals, color=[COLORS.get(n.split(" ")[0], "tab:gray") for n in names])
+    if log:
+        ax.set_yscale("log")
+    ax.set_title(title)
+    ax.set_ylabel(ylabel)
+    ax.tick_params(axis="x", labelrotation=20, labelsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    return _save(fig, Path(path))

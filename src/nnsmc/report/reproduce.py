@@ -1,0 +1,271 @@
+"""``nnsmc reproduce``: every controller in every scenario of section 6, both
+plants, the printed design, figures, metrics tables, claim verdicts, REPORT.md."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import outputs
+from ..config import resolve
+from ..params import PLANT_PARAMS, RUN_PARAMS
+from ..surface import Surface, admissibility
+from ..versions import versions
+from . import claims as claims_mod
+from . import figures
+from .runs import PAPER_CONTROLLERS, RunSpec, execute, run_matrix
+
+FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
+
+
+def _worker(args: tuple[RunSpec, str, float]) -> dict[str, Any]:
+    spec, out, duration = args
+    return execute(spec, out, duration)
+
+
+def run_all(specs: list[RunSpec], out: Path, duration: float, workers: int, progress: bool = True) -> list[dict]:
+    """Run every spec, in parallel processes (each owns its MuJoCo callbacks)."""
+    from tqdm import tqdm
+
+    jobs = [(s, str(out), duration) for s in specs]
+    records: list[dict] = []
+    bar = tqdm(total=len(jobs), desc="reproduce", unit="run", disable=not progress, dynamic_ncols=True)
+    try:
+        if workers <= 1:
+            for job in jobs:
+                records.append(_worker(job))
+                bar.update()
+        else:
+            with mp.get_context("spawn").Pool(workers) as pool:
+                for rec in pool.imap_unordered(_worker, jobs):
+                    records.append(rec)
+                    bar.update()
+    finally:
+        bar.close()
+    order = {s.run_id: i for i, s in enumerate(specs)}
+    return sorted(records, key=lambda r: order[r["run_id"]])
+
+
+def _pick(records: list[dict], **where: Any) -> list[dict]:
+    return [r for r in records if all(r.get(k) == v for k, v in where.items())]
+
+
+def make_figures(records: list[dict], out: Path, yd: float) -> list[tuple[str, str]]:
+    """Write the figures; return ``(file name, caption)`` pairs."""
+    figs: list[tuple[str, str]] = []
+    d = out / "figures"
+    d.mkdir(parents=True, exist_ok=True)
+    base = [r for r in records if r["design"] == "default" and r["variant"] == "default" and r["plant"] == FIGURE_PLANT]
+    ctrl3 = [r for r in base if r["controller"] in ("smc-sat", "iansmc", "nnsmc")]
+
+    def add(name: str, caption: str) -> None:
+        figs.append((f"figures/{name}", caption))
+
+    for fig_y, fig_th, scen, what in (("fig04", "fig05", "none", "without perturbation"),
+                                      ("fig06", "fig07", "matched", "with matched perturbations"),
+                                      ("fig08", "fig09", "unmatched", "with matched and unmatched perturbations")):
+        rs = [r for r in ctrl3 if r["scenario"] == scen] + _pick(base, controller="smc", scenario=scen)
+        figures.compare(d / f"{fig_y}_position_error_{scen}.png", rs, "y", f"Position error y - yd {what} (MuJoCo)",
+                        "y - yd [m]", offset=yd)
+        add(f"{fig_y}_position_error_{scen}.png", f"Fig. {int(fig_y[3:])}: position error {what}; solid mass x1.2, dashed x0.8")
+        figures.compare(d / f"{fig_th}_angle_{scen}.png", rs, "theta", f"Angle theta {what} (MuJoCo)", "theta [rad]")
+        add(f"{fig_th}_angle_{scen}.png", f"Fig. {int(fig_th[3:])}: angle {what}")
+    for name, ctrl, scen, cap in (("fig10_force_smc_sat_none.png", "smc-sat", "none", "Fig. 10: force u of SMC with saturation, no perturbation"),
+                                  ("fig10b_force_smc_sign_none.png", "smc", "none", "Fig. 10 (sign): force u of SMC with sign(S): chattering"),
+                                  ("fig11_force_iansmc_none.png", "iansmc", "none", "Fig. 11: force u of IANSMC, no perturbation"),
+                                  ("fig12_force_iansmc_matched.png", "iansmc", "matched", "Fig. 12: force u of IANSMC with perturbations"),
+                                  ("fig13_force_nnsmc_matched.png", "nnsmc", "matched", "Fig. 13: force u of NNSMC with perturbations")):
+        rs = _pick(base, controller=ctrl, scenario=scen)
+        figures.compare(d / name, rs, "u", cap.split(": ", 1)[1] + " (MuJoCo)", "u [N]")
+        add(name, cap)
+    for r in _pick(base, controller="nnsmc", scenario="matched", mass_scale=1.2):
+        figures.overlay(d / "fig14_ueq_vs_nn.png", r, [("ueq_true", "ueq of the true plant (eq. 8 + disturbances)", "k-"),
+                                                        ("ueq", "ueq of the nominal model (eq. 8)", "c:"),
+                                                        ("ueq_nn", "ueq_NN (network output)", "g--")],
+                        "NNSMC, matched, mass x1.2: equivalent control and its NN estimate (MuJoCo)", "force [N]")
+        figures.overlay(d / "fig14b_ueq_vs_nn_zoom.png", r, [("ueq_true", "ueq (true plant)", "k-"), ("ueq_nn", "ueq_NN", "g--")],
+                        "Fig. 14 zoom: first 3 s", "force [N]", xlim=3.0)
+        add("fig14_ueq_vs_nn.png", "Fig. 14: equivalent control (true plant, nominal model) against the NN's output")
+        add("fig14b_ueq_vs_nn_zoom.png", "Fig. 14, first 3 s (learning transient)")
+    rs = [r for r in base if r["scenario"] == "matched" and r["mass_scale"] == 1.2]
+    figures.compare(d / "sliding_variable_matched.png", rs, "S", "Sliding variable S, matched, mass x1.2 (MuJoCo)", "S", xlim=10)
+    add("sliding_variable_matched.png", "S(t) of every controller, matched, mass x1.2")
+    for r in _pick(base, controller="iansmc", scenario="matched", mass_scale=1.2):
+        figures.multi(d / "iansmc_adaptation.png", r, [("psi_bar", "Psi_bar"), ("w_norm", "|W|"), ("m_mean", "mean m_j"),
+                                                        ("sigma_mean", "mean sigma_j")],
+                      "IANSMC adaptation (eq. 29), matched, mass x1.2 (MuJoCo)")
+        add("iansmc_adaptation.png", "IANSMC: network output and adaptation of W, centres m and widths sigma")
+    rs = [r for r in records if r["design"] == "paper" and r["plant"] == FIGURE_PLANT]
+    figures.compare(d / "paper_design_angle.png", rs, "theta", "The printed design (alpha1 = 2/L^2, alpha2 = 1): theta",
+                    "theta [rad]", legend_key=lambda r: f"{r['controller']} (fails at t = {r['metrics']['t_fail']:.3f} s)")
+    add("paper_design_angle.png", "The paper's printed surface: the pendulum falls (run with --force)")
+    rs = [r for r in records if r["variant"] == "printed-adaptation" and r["plant"] == FIGURE_PLANT]
+    if rs:
+        figures.multi(d / "iansmc_printed_adaptation.png", rs[0], [("theta", "theta [rad]"), ("w_norm", "|W|"), ("u", "u [N]")],
+                      "IANSMC with the printed sign of eq. 29, matched, mass x1.2 (MuJoCo)")
+        add("iansmc_printed_adaptation.png", "IANSMC with eq. 29's printed sign")
+    return figs
+
+
+def plant_differences(records: list[dict]) -> list[dict]:
+    """Largest |dy| and |dtheta| between the analytic and the MuJoCo run of each case."""
+    by_key: dict[tuple, dict[str, dict]] = {}
+    for r in records:
+        key = (r["controller"], r["design"], r["variant"], r["scenario"], r["mass_scale"])
+        by_key.setdefault(key, {})[r["plant"]] = r
+    rows = []
+    for key, pair in by_key.items():
+        if set(pair) != {"analytic", "mujoco"}:
+            continue
+        a, m = pair["analytic"]["_data"], pair["mujoco"]["_data"]
+        n = min(len(a), len(m))
+        ok = np.isfinite(a[:n, 1]) & np.isfinite(m[:n, 1])
+        rows.append({"controller": key[0], "design": key[1], "variant": key[2], "scenario": key[3], "mass_scale": key[4],
+                     "max_abs_dy": float(np.max(np.abs(a[:n, 1] - m[:n, 1])[ok])) if ok.any() else None,
+                     "max_abs_dtheta": float(np.max(np.abs(a[:n, 3] - m[:n, 3])[ok])) if ok.any() else None,
+                     "rms_dtheta": float(np.sqrt(np.mean((a[:n, 3] - m[:n, 3])[ok] ** 2))) if ok.any() else None,
+                     "same_outcome": pair["analytic"]["metrics"]["diverged"] == pair["mujoco"]["metrics"]["diverged"],
+                     "_t": a[:n, 0], "_d": np.abs(a[:n, 3] - m[:n, 3])})
+    return rows
+
+
+def _fmt(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def metrics_tables(records: list[dict]) -> str:
+    keys = ("y_err_final", "y_err_late_max", "theta_max", "settling_time_y", "iae_y", "ise_theta", "effort", "u_max",
+            "chattering", "diverged", "t_fail")
+    lines = []
+    groups = [("default design", [r for r in records if r["design"] == "default" and r["variant"] == "default"]),
+              ("variants as printed", [r for r in records if r["variant"] != "default" or r["design"] != "default"])]
+    for title, rs in groups:
+        for scen in ("none", "matched", "unmatched"):
+            sub = [r for r in rs if r["scenario"] == scen]
+            if not sub:
+                continue
+            lines += [f"### {scen} ({title})", "", "| run | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
+            for r in sub:
+                lines.append(f"| {r['run_id']} | " + " | ".join(_fmt(r["metrics"][k]) for k in keys) + " |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+def parameter_table(records: list[dict]) -> str:
+    from ..config import SCENARIO_PARAMS
+
+    lines = ["| group | parameter | value | source | meaning |", "|---|---|---|---|---|"]
+    for name, p in PLANT_PARAMS.items():
+        lines.append(f"| plant | {name} | {_fmt(p.default)} | {p.source} | {p.doc} |")
+    for name, p in RUN_PARAMS.items():
+        lines.append(f"| run | {name} | {_fmt(p.default)} | {p.source} | {p.doc} |")
+    lines.append("| run | x0 | (0, 0, 0.1, 0) | paper | initial state (section 6) |")
+    for name, p in SCENARIO_PARAMS.items():
+        lines.append(f"| scenario | {name} | {_fmt(p.default)} (preset values in the scenarios) | {p.source} | {p.doc} |")
+    from ..controllers import controller_class
+
+    seen = set()
+    for r in records:
+        if r["variant"] != "default" or (r["controller"], r["design"]) in seen:
+            continue
+        seen.add((r["controller"], r["design"]))
+        decl = controller_class(r["controller"]).PARAMS
+        for name, v in r["params"].items():
+            doc = decl[name].doc if name in decl else ""
+            lines.append(f"| {r['controller']} ({r['design']} design) | {name} | {_fmt(v['value'], 6)} | {v['source']} | {doc} |")
+    return "\n".join(lines)
+
+
+def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[str, str]], diffs: list[dict],
+                 surfaces: dict[str, dict], elapsed: float) -> None:
+    lines = ["# Reproduction of the paper's cart-pendulum results", "",
+             f"Generated by `nnsmc reproduce` in {elapsed:.0f} s ({len(records)} runs of 20 s at dt = 1 ms; "
+             f"versions {versions()}).", "",
+             "## Claims", "", "| # | claim | verdict | how it was judged |", "|---|---|---|---|"]
+    for c in claims:
+        lines.append(f"| {c.id} | {c.text} | **{c.verdict}** | {c.rule} |")
+    lines += ["", "The numbers behind each verdict are in `claims.json`; in short:", ""]
+    for c in claims:
+        lines.append(f"- claim {c.id}: " + "; ".join(f"{k} = {_short(v)}" for k, v in c.numbers.items()))
+    lines += ["", "## The printed design", "",
+              "Section 5.2 prints `alpha1 = 2/L^2`, `alpha2 = 1` (c1, c2 not given: 1, 1 chosen). `check-surface`:", ""]
+    for name, v in surfaces.items():
+        eig = ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in v["eigenvalues"])
+        lines.append(f"- **{name}** surface: stable = {v['stable']}; zero-dynamics eigenvalues {eig}; "
+                     f"singular at theta = {v['singular_theta']}; {v['reason']}.")
+    lines += ["", "Runs of the printed design (forced past the check):", "",
+              "| run | diverged | t_fail [s] | reason |", "|---|---|---|---|"]
+    for r in records:
+        if r["design"] == "paper":
+            lines.append(f"| {r['run_id']} | {_fmt(r['metrics']['diverged'])} | {_fmt(r['metrics']['t_fail'])} | {r['metrics']['reason']} |")
+    lines += ["", "## Analytic model vs MuJoCo twin (same closed loop)", "",
+              "| controller | design | variant | scenario | mass | max abs dy [m] | max abs dtheta [rad] | rms dtheta [rad] | same outcome |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for d in diffs:
+        lines.append(f"| {d['controller']} | {d['design']} | {d['variant']} | {d['scenario']} | x{d['mass_scale']:g} | "
+                     f"{_fmt(d['max_abs_dy'], 3)} | {_fmt(d['max_abs_dtheta'], 3)} | {_fmt(d['rms_dtheta'], 3)} | {_fmt(d['same_outcome'])} |")
+    sign_rows = [d for d in diffs if d["controller"] == "smc" or d["variant"] == "printed-switching"]
+    sat_rows = [d for d in diffs if d not in sign_rows and d["design"] == "default" and d["max_abs_dtheta"] is not None]
+    agg = lambda rows, k: max((d[k] for d in rows if d[k] is not None), default=None)  # noqa: E731
+    lines += ["", f"Aggregate: largest |dtheta| over the smooth (sat) laws {_fmt(agg(sat_rows, 'max_abs_dtheta'), 3)} rad; "
+              f"over the sign(S) laws {_fmt(agg(sign_rows, 'max_abs_dtheta'), 3)} rad (largest rms "
+              f"{_fmt(agg(sign_rows, 'rms_dtheta'), 3)} rad).  A sign(S) law can switch differently on the two plants "
+              "once S is within round-off of zero, so its differences are reported, not bounded.", "",
+              "## Figures", ""]
+    for f, cap in figs:
+        lines += [f"### {cap}", "", f"![{cap}]({f})", ""]
+    lines += ["## Parameters", "", "`paper`: printed in the paper; `chosen`: nnsmc's choice (docs/design.md says why).", "",
+              parameter_table(records), "", "## Metrics of every run", "",
+              "Keys: see README (Metrics).  Each run's files are in `runs/<run>/`.", "", metrics_tables(records)]
+    outputs.write_atomic(out / "REPORT.md", "\n".join(lines) + "\n")
+
+
+def _short(v: Any) -> str:
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_short(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    return _fmt(v, 3)
+
+
+def reproduce(out: str | Path = "renders/paper", workers: int | None = None, duration: float = 20.0,
+              progress: bool = True, specs: list[RunSpec] | None = None) -> dict[str, Any]:
+    """Run the whole reproduction and write its files into ``out``."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    workers = workers or min(2, os.cpu_count() or 1)
+    specs = specs or run_matrix()
+    records = run_all(specs, out, duration, workers, progress)
+    yd = resolve().run["yd"].value
+    claims = claims_mod.judge(records)
+    figs = make_figures(records, out, yd)
+    diffs = plant_differences(records)
+    pairs = [(f"{d['controller']} {d['scenario']} x{d['mass_scale']:g}", d["_t"], d["_d"]) for d in diffs
+             if d["design"] == "default" and d["variant"] == "default" and d["mass_scale"] == 1.2]
+    figures.plant_difference(out / "figures" / "plant_difference.png", pairs)
+    figs.append(("figures/plant_difference.png", "Analytic vs MuJoCo: |dtheta| along the same closed-loop runs"))
+    nominal = resolve().nominal_params()
+    surfaces = {}
+    for design in ("default", "paper"):
+        g = resolve(controller="smc", design=design).controller_params()
+        surfaces[design] = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), nominal)
+    public = [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]
+    outputs.write_json(out / "metrics.json", public)
+    outputs.write_json(out / "claims.json", [c.as_json() for c in claims])
+    outputs.write_json(out / "plant_differences.json", [{k: v for k, v in d.items() if not k.startswith("_")} for d in diffs])
+    outputs.write_atomic(out / "metrics.md", "# Metrics of every run\n\n" + metrics_tables(records) + "\n")
+    elapsed = time.perf_counter() - t0
+    write_report(out, records, claims, figs, diffs, surfaces, elapsed)
+    return {"records": public, "claims": [c.as_json() for c in claims], "elapsed_s": elapsed, "figures": figs}

@@ -1,0 +1,110 @@
+"""The run matrix of the reproduction and a worker that runs one entry."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import resolve
+from ..runner import run
+from ..surface import Surface
+
+PAPER_CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc")
+SCENARIOS = ("none", "matched", "unmatched")
+MASS_SCALES = (0.8, 1.2)
+PLANTS = ("analytic", "mujoco")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    controller: str
+    plant: str
+    scenario: str
+    mass_scale: float
+    design: str = "default"
+    variant: str = "default"  # "printed-switching": sign(S) as eq. 18/34; "printed-adaptation": eq. 29's sign
+    sets: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def run_id(self) -> str:
+        tag = "" if self.design == "default" else f"-{self.design}"
+        tag += "" if self.variant == "default" else f"-{self.variant}"
+        return f"{self.controller}{tag}-{self.scenario}-m{self.mass_scale:g}-{self.plant}"
+
+
+def run_matrix() -> list[RunSpec]:
+    """Every run of the reproduction."""
+    specs = [RunSpec(c, p, s, ms) for c in PAPER_CONTROLLERS for s in SCENARIOS for ms in MASS_SCALES for p in PLANTS]
+    # The paper's printed surface (alpha1 = 2/L², alpha2 = 1), forced past the admissibility check.
+    specs += [RunSpec(c, p, "none", 1.2, design="paper") for c in PAPER_CONTROLLERS for p in PLANTS]
+    # The printed switching function sign(S) for the NN controllers (claim 4).
+    specs += [RunSpec(c, p, s, 1.2, variant="printed-switching", sets=(("switch", "sign"),))
+              for c in ("iansmc", "nnsmc") for s in ("none", "matched") for p in PLANTS]
+    # The printed sign of the adaptation law eq. 29.
+    specs += [RunSpec("iansmc", p, "matched", 1.2, variant="printed-adaptation", sets=(("adapt_sign", "printed"),))
+              for p in PLANTS]
+    return specs
+
+
+def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
+    """Eq. 8 on the *true* plant with the scenario's accelerations, along a trajectory.
+
+    This is what the equivalent control really was; controllers cannot compute it
+    (they only know the nominal plant); the report uses it to judge claim 5.
+    """
+    g = cfg.controller_params()
+    surf = Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"])
+    true_p = cfg.true_params()
+    scen = cfg.scenario_obj()
+    yd = cfg.run["yd"].value
+    out = np.full(len(data), math.nan)
+    from ..model import terms
+
+    for k, (t, y, yv, th, thv) in enumerate(data[:, :5].tolist()):
+        if not math.isfinite(th):
+            break
+        f1, f2, b1, b2 = terms(true_p, th, thv)
+        ay, ath = scen.accel(t, y, yv, th, thv)
+        a1, a2 = surf.alpha1, surf.alpha2
+        out[k] = -(a1 * (surf.c1 * yv + f1 + ay) + a2 * (surf.c2 * thv + f2 + ath)) / (a1 * b1 + a2 * b2)
+    return out
+
+
+def _rel_rms(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float | None:
+    ok = mask & np.isfinite(a) & np.isfinite(b)
+    if not ok.any():
+        return None
+    den = float(np.sqrt(np.mean(b[ok] ** 2)))
+    return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2)) / den) if den > 0 else None
+
+
+def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0) -> dict[str, Any]:
+    """Run one entry; write its files under ``out_dir/runs/<run_id>`` and return its record."""
+    from ..cli.run_cmd import write_run
+
+    cfg = resolve(plant=spec.plant, controller=spec.controller, scenario=spec.scenario, design=spec.design,
+                  run_values={"mass_scale": spec.mass_scale, "duration": duration}, sets=dict(spec.sets))
+    result = run(cfg)
+    record: dict[str, Any] = {**asdict(spec), "run_id": spec.run_id, "metrics": result.metrics}
+    record["sets"] = dict(spec.sets)
+    record["params"] = {k: v.as_json() for k, v in cfg.gains.items()}
+    if "ueq_nn" in result.columns:
+        ueq_true = true_equivalent_control(cfg, result.data, result.columns)
+        mask = result.t >= 1.0
+        record["ueq_nn_rel_err"] = _rel_rms(result.column("ueq_nn"), ueq_true, mask)
+        record["ueq_nominal_rel_err"] = _rel_rms(result.column("ueq"), ueq_true, mask)
+        extra = {"ueq_true": ueq_true}
+    else:
+        extra = {}
+    if out_dir is not None:
+        d = Path(out_dir) / "runs" / spec.run_id
+        d.mkdir(parents=True, exist_ok=True)
+        write_run(d, result)
+    record["_columns"] = result.columns
+    record["_data"] = result.data
+    record["_extra"] = extra
+    return record
