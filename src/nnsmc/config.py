@@ -90,9 +90,15 @@ class RunConfig:
         }
 
 
+MAX_STEPS = 10**9  # a run longer than this is a typo, not a simulation
+
+
 def steps_for(duration: float, dt: float) -> int:
     """Number of steps of ``dt`` in ``duration``; refuses a duration that is not a multiple."""
-    n = round(duration / dt)
+    ratio = duration / dt
+    if not math.isfinite(ratio) or ratio > MAX_STEPS:
+        raise InputError(f"duration = {duration!r} at dt = {dt!r} is {ratio:.3g} steps; at most {MAX_STEPS:.0e} are allowed")
+    n = round(ratio)
     if n < 1:
         raise InputError(f"duration = {duration!r} is shorter than one step of dt = {dt!r}")
     if abs(n * dt - duration) > 1e-9 * max(1.0, duration):
@@ -176,7 +182,7 @@ def resolve(
     if scen_name not in scenarios.PRESETS:
         raise InputError(f"unknown scenario {scen_name!r}; known: {', '.join(scenarios.PRESETS)}")
     design_name, _ = pick("design", design, "default")
-    if cls.DESIGNS and design_name not in cls.DESIGNS:
+    if design_name not in (cls.DESIGNS or {"default": {}}):
         raise InputError(f"unknown design {design_name!r} for {ctrl_name}; known: {', '.join(cls.DESIGNS)}")
 
     cfg = RunConfig(plant=plant_name, controller=ctrl_name, scenario=scen_name, design=design_name)
@@ -228,8 +234,13 @@ def resolve(
     # Design values that depend on the nominal plant (e.g. alpha1 = 2/L²).
     for name, val in cfg.gains.items():
         if callable(val.value):
-            value = float(val.value(nominal))
-            cls.PARAMS[name].validate(name, value)
+            try:
+                value = float(val.value(nominal))
+                cls.PARAMS[name].validate(name, value)
+            except (ArithmeticError, ValueError) as exc:
+                plant = ", ".join(f"{k}={v:g}" for k, v in nominal.as_dict().items())
+                raise InputError(f"the {design_name} design of {ctrl_name} is undefined for the nominal plant "
+                                 f"({plant}): {name} cannot be derived ({exc})") from None
             cfg.gains[name] = Value(value, val.source)
     steps_for(cfg.run["duration"].value, cfg.run["dt"].value)
     return cfg

@@ -86,8 +86,8 @@ def random_states(n: int, seed: int) -> np.ndarray:
 def dynamics_check(params: CartPoleParams, n: int = 100, seed: int = 0) -> dict[str, Any]:
     """Mass matrix and ``qacc`` of the compiled MJCF against eq. 1 at ``n`` random states.
 
-    Returns the largest relative errors ``|a - b| / max(|b|, 1e-12)`` (element-wise
-    for the mass matrix, over both accelerations for ``qacc``).
+    Returns the largest relative errors: element-wise ``|a - b| / |b|`` for the mass
+    matrix, and ``|qacc - (f + b u)| / (|f| + |b u|)`` for the accelerations.
     """
     import mujoco
 
@@ -107,7 +107,9 @@ def dynamics_check(params: CartPoleParams, n: int = 100, seed: int = 0) -> dict[
         worst_m = max(worst_m, float(np.max(np.abs(mm - ref) / np.maximum(np.abs(ref), 1e-12))))
         f1, f2, b1, b2 = terms(params, th, thd)
         acc = np.array([f1 + b1 * u, f2 + b2 * u])
-        worst_a = max(worst_a, float(np.max(np.abs(data.qacc - acc) / np.maximum(np.abs(acc), 1e-12))))
+        # Relative to the size of the terms: f + b u can nearly cancel, and then |acc| says nothing.
+        scale = np.maximum(np.abs([f1, f2]) + np.abs([b1 * u, b2 * u]), 1e-12)
+        worst_a = max(worst_a, float(np.max(np.abs(data.qacc - acc) / scale)))
     return {"n_states": n, "seed": seed, "mass_matrix_max_rel_err": worst_m, "qacc_max_rel_err": worst_a}
 
 

@@ -43,6 +43,11 @@ def compute(t: np.ndarray, x: np.ndarray, u: np.ndarray, yd: float, dt: float,
     diverged, t_fail
         Failure flag and time from the runner.
     """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _compute(t, x, u, yd, dt, diverged, t_fail)
+
+
+def _compute(t, x, u, yd, dt, diverged, t_fail):
     n = len(t)
     ok = np.all(np.isfinite(x), axis=1) & np.isfinite(u)
     # Metrics are computed on the finite prefix; a diverged run's last row may be inf/NaN.

@@ -29,8 +29,12 @@ State = tuple[float, float, float, float]
 AccelFn = Callable[[float, float, float, float, float], tuple[float, float]]
 
 
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+    if not (_is_number(value) and math.isfinite(value) and value > 0):
         raise InputError(f"{name} = {value!r} is not allowed: it must be a finite number > 0")
 
 
@@ -64,7 +68,7 @@ class CartPoleParams:
     def __post_init__(self) -> None:
         for name in ("M", "m", "L", "g"):
             _check_positive(name, getattr(self, name))
-        if not (math.isfinite(self.J) and self.J >= 0):
+        if not (_is_number(self.J) and math.isfinite(self.J) and self.J >= 0):
             raise InputError(f"J = {self.J!r} is not allowed: it must be a finite number >= 0")
         if self.l is not None:
             _check_positive("l", self.l)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from ..errors import InputError
 from ..model import CartPoleParams, State, euler_step, rk4_step
 from ..scenarios import Scenario
@@ -42,7 +44,11 @@ class AnalyticPlant:
 
     def step(self, u: float) -> None:
         # Time from the step count, never accumulated (STYLE: drive by step count).
-        self._x = self._step(self.params, self._x, u, self._k * self.dt, self.dt, self._accel)
+        try:
+            self._x = self._step(self.params, self._x, u, self._k * self.dt, self.dt, self._accel)
+        except (ValueError, OverflowError):
+            # math.sin(inf) raises; an overflow inside a stage is a non-finite state, not a crash.
+            self._x = (math.nan, math.nan, math.nan, math.nan)
         self._k += 1
 
     def state(self) -> State:
