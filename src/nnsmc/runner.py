@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import MethodType
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,7 @@ import numpy as np
 from . import metrics as metrics_mod
 from .config import RunConfig
 from .controllers import Controller, controller_class
+from .errors import InputError
 from .model import State
 from .plants import Plant
 from .plants.analytic import AnalyticPlant
@@ -89,15 +91,27 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     theta_limit : float, optional
         Failure threshold on |theta| for stabilising controllers; ``None`` disables it.
     """
+    if n_steps < 0:
+        raise InputError(f"n_steps = {n_steps!r} is not allowed: it must be >= 0")
     names = tuple(controller.signal_names)
-    rows: list[tuple[float, ...]] = []
-    append = rows.append
+    width = len(BASE_COLUMNS) + len(names)
+    nan_signals = tuple(math.nan for _ in names)
+    # The rows go one after another into one flat list of floats: a list of row
+    # tuples would add a tracked object a step and set off the garbage collector
+    # every few hundred steps (~0.1 µs a step; benchmarks/bench_step.py).
+    flat: list[float] = []
+    record = flat.extend
     reason: str | None = None
+    faulted = False
     lim = theta_limit if (theta_limit is not None and controller.stabilising) else math.inf
     plant.reset(x0)
     controller.reset()
     step = plant.step
     state = plant.state
+    fault_of = plant.fault
+    # The same call as ``controller(t, x)`` (the class's __call__), but ~0.1 µs a
+    # step cheaper: calling an instance goes through the type's call slot.
+    control = MethodType(type(controller).__call__, controller)
     try:
         for k in range(n_steps + 1):
             t = k * dt
@@ -106,30 +120,35 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
             s = y + yv + th + thv
             if s - s != 0.0:  # NaN or inf anywhere in x
                 reason = "non-finite state"
-                append((t, y, yv, th, thv, math.nan) + tuple(math.nan for _ in names))
+                record((t, y, yv, th, thv, math.nan) + nan_signals)
                 break
             if not abs(th) <= lim:
                 reason = f"|theta| = {abs(th):.3g} rad exceeds theta_limit = {lim:.3g} rad"
-                append((t, y, yv, th, thv, math.nan) + tuple(math.nan for _ in names))
+                record((t, y, yv, th, thv, math.nan) + nan_signals)
                 break
-            u = controller(t, x)
+            u = control(t, x)
             if u - u != 0.0:
                 reason = f"controller returned a non-finite force ({u})"
-                append((t, y, yv, th, thv, math.nan) + controller.signals)
+                record((t, y, yv, th, thv, math.nan) + controller.signals)
                 break
-            append((t, y, yv, th, thv, u) + controller.signals)
+            record((t, y, yv, th, thv, u) + controller.signals)
             if k == n_steps:
                 break
             step(u)
-            fault = plant.fault()
+            fault = fault_of()
             if fault is not None:
                 reason = fault
+                faulted = True
                 # After a MuJoCo reset the state is meaningless: record it as NaN.
-                append(((k + 1) * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + tuple(math.nan for _ in names))
+                record(((k + 1) * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + nan_signals)
                 break
     finally:
         plant.close()
-    data = np.array(rows, dtype=float)
+    n_rows = k + 2 if faulted else k + 1
+    if len(flat) != n_rows * width:
+        raise ValueError(f"controller {controller.name!r}: its signals do not match its "
+                         f"{len(names)} signal_names {names}")
+    data = np.fromiter(flat, float, len(flat)).reshape(n_rows, width)
     diverged = reason is not None
     t_fail = float(data[-1, 0]) if diverged else None
     m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)

@@ -122,6 +122,12 @@ class MujocoPlant:
         self._qpos = self.data.qpos
         self._qvel = self.data.qvel
         self._ctrl = self.data.ctrl
+        # Memoryviews of the same MjData buffers (never reallocated) for step()
+        # and state(): indexing one costs a third of a numpy scalar access, and
+        # these run every step (benchmarks/bench_step.py).
+        self._q_mv = memoryview(self._qpos)
+        self._v_mv = memoryview(self._qvel)
+        self._u_mv = memoryview(self._ctrl)
         self._callback_installed = False
         self._last_time = 0.0
         self._fault: str | None = None
@@ -173,18 +179,18 @@ class MujocoPlant:
         self._fault = None
 
     def step(self, u: float) -> None:
-        self._ctrl[0] = u
-        mujoco.mj_step(self.model, self.data)
+        self._u_mv[0] = u
+        data = self.data
+        mujoco.mj_step(self.model, data)
         # MuJoCo resets the simulation (time back to 0) on a bad state and only
         # counts a warning; time not advancing is the cheap per-step tell.
-        t = self.data.time
+        t = data.time
         if not t > self._last_time:
             self._fault = self.warnings() or "MuJoCo reset the simulation"
         self._last_time = t
 
     def state(self) -> State:
-        q = self._qpos.tolist()
-        v = self._qvel.tolist()
+        q, v = self._q_mv, self._v_mv
         return (q[0], v[0], q[1], v[1])
 
     def fault(self) -> str | None:
