@@ -1,0 +1,1 @@
+"""Outputs of runs: figures, claims, the reproduction report, video and pictures."""
