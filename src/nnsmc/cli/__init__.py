@@ -11,9 +11,9 @@ import sys
 import traceback
 
 from ..errors import InputError, NnsmcError
-from . import crosscheck_cmd, reproduce_cmd, run_cmd, surface_cmd
+from . import crosscheck_cmd, dmc_cmd, render_cmd, reproduce_cmd, run_cmd, surface_cmd
 
-COMMANDS = [run_cmd, crosscheck_cmd, surface_cmd, reproduce_cmd]
+COMMANDS = [run_cmd, crosscheck_cmd, surface_cmd, reproduce_cmd, render_cmd, dmc_cmd]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,6 +36,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        renders = getattr(args, "renders", None)  # a command that will draw with MuJoCo
+        if renders is not None and renders(args):
+            from ..report.gl import select_backend  # MUJOCO_GL is read once, at `import mujoco`:
+            select_backend(getattr(args, "gl", None))  # choose before anything imports it
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("nnsmc: interrupted", file=sys.stderr)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
+from ..errors import InputError
 from .. import outputs
 from ..runner import run
 from ..versions import versions
+from . import render_cmd
 from .common import add_run_options, config_from_args
 
 
@@ -16,7 +19,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_run_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (trajectory.csv, metrics.json, config.json)")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an existing output directory")
+    p.add_argument("--force", action="store_true", help="run a sliding surface that check-surface rejects")
+    p.add_argument("--video", metavar="FILE.mp4", default=None, help="after the run, render it as nnsmc render does (defaults)")
+    render_cmd.add_gl_option(p)
     p.set_defaults(func=main)
+    p.set_defaults(renders=lambda a: a.video is not None)  # nnsmc.cli.main chooses the GL backend first
 
 
 def write_run(out: Path, result, extra_config: dict | None = None) -> None:
@@ -25,6 +32,21 @@ def write_run(out: Path, result, extra_config: dict | None = None) -> None:
     outputs.write_json(out / "metrics.json", result.metrics)
     cfg = result.config.as_json() if result.config is not None else {}
     outputs.write_json(out / "config.json", {**cfg, **(extra_config or {}), "versions": versions()})
+
+
+def check_run_surface(cfg, force: bool = False) -> dict | None:
+    """Admissibility of the run's sliding surface; refuses an inadmissible one unless ``force``."""
+    from ..surface import Surface, admissibility
+
+    g = cfg.controller_params()
+    if not all(k in g for k in ("c1", "c2", "alpha1", "alpha2")):
+        return None
+    verdict = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), cfg.nominal_params())
+    if not verdict["stable"] and not force:
+        raise InputError(f"sliding surface not admissible: {verdict['reason']} (nnsmc check-surface explains; --force runs it anyway)")
+    if not verdict["stable"]:
+        print(f"warning: running an inadmissible surface (--force): {verdict['reason']}", file=sys.stderr)
+    return verdict
 
 
 def summary(result) -> str:
@@ -43,10 +65,17 @@ def summary(result) -> str:
 
 def main(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
+    verdict = check_run_surface(cfg, force=args.force)
+    if args.video:
+        from ..report import video
+        video.preflight(args.video)  # a bad path or no ffmpeg: fail before the run
     out = outputs.prepare_dir(args.out, overwrite=args.overwrite)
     result = run(cfg)
     write_run(out, result)
     print(summary(result))
     print(f"  wrote {out}/trajectory.csv, metrics.json, config.json")
+    if args.video:
+        info = video.render_run(video.RunRecord.from_result(result), args.video)
+        print(f"  wrote {info['path']} ({info['frames']} frames, {info['seconds']:.2f} s of video)")
     # A run that diverged has failed (exit 1); its files are still written.
     return 1 if result.diverged else 0

@@ -6,11 +6,13 @@ from ..errors import InputError
 from .base import Controller
 from .openloop import NoForce, Sine
 from .iansmc import IANSMC
+from .lqr import LQR
 from .nnsmc_ctrl import NNSMC
 from .smc import HierarchicalSMC, SaturatedSMC
+from .stsmc import SuperTwistingSMC
 
 REGISTRY: dict[str, type[Controller]] = {
-    cls.name: cls for cls in (NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC)
+    cls.name: cls for cls in (NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC, LQR, SuperTwistingSMC)
 }
 
 

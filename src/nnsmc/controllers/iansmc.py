@@ -23,6 +23,7 @@ import numpy as np
 
 from ..model import State
 from ..params import Param
+from .limits import U_MAX_PARAM
 from .rbf import basis_scalar
 from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, HierarchicalSMC, switching
 
@@ -47,6 +48,7 @@ class IANSMC(HierarchicalSMC):
         "rbf_w0": Param(0.0, "chosen", "initial weight of every node (no offline learning)"),
         "sigma_min": Param(0.05, "chosen", "projection: widths never shrink below this", check="positive"),
         "adapt_sign": Param("proof", "chosen", "sign of eq. 29: proof (makes eq. 31 cancel) or printed", kind="str", choices=("proof", "printed")),
+        "u_max": U_MAX_PARAM,
     }
     DESIGNS = {"default": DEFAULT_SURFACE, "paper": PAPER_SURFACE}
 
@@ -89,4 +91,4 @@ class IANSMC(HierarchicalSMC):
         self.signals = (s, ueq, usw, psi_bar, float(np.sqrt(self.W @ self.W)),
                         float(self.m.mean()), float(self.sigma.mean()))
         self.adapt(s, phi, dm, ds)
-        return u
+        return self.limit(u)

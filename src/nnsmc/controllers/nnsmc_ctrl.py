@@ -32,7 +32,7 @@ from ..model import State
 from ..params import Param
 from .base import Controller
 from .rbf import basis, grid_centres
-from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, switching
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, default_gain_at_upright, switching
 from ..surface import Surface
 
 
@@ -44,7 +44,7 @@ class NNSMC(Controller):
     signal_names = ("S", "ueq", "ueq_nn", "usw", "w_norm")
     PARAMS = {
         **SURFACE_PARAMS,
-        "K": Param(20.0, "chosen", "switching gain K of eq. 34 [N]", check="positive"),
+        "K": Param(80.0, "chosen", "switching gain K of eq. 34 [N]; default design: SMC's eta / g_S(0), the same switching authority as SMC", check="positive"),
         "phi": Param(0.05, "chosen", "boundary-layer half-width when switch = sat", check="positive"),
         "switch": Param("sat", "chosen", "switching function: sign (eq. 34 as printed) or sat(S/phi)", kind="str", choices=("sign", "sat")),
         "gamma": Param(0.1, "chosen", "NLMS step size per control step, 0 < gamma < 2 (time constant ~ dt/gamma)", check="positive"),
@@ -54,7 +54,8 @@ class NNSMC(Controller):
         "rbf_span_thetadot": Param(1.5, "chosen", "centres of theta_dot on [-span, span] [rad/s]", check="positive"),
         "rbf_width": Param(1.0, "chosen", "width of every node in the scaled input (z / span)", check="positive"),
     }
-    DESIGNS = {"default": DEFAULT_SURFACE, "paper": PAPER_SURFACE}
+    DESIGNS = {"default": {**DEFAULT_SURFACE, "K": (lambda p: round(SMC_ETA / default_gain_at_upright(p), 6), "chosen")},
+               "paper": PAPER_SURFACE}
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)

@@ -13,6 +13,7 @@ from ..model import CartPoleParams, State
 from ..params import Param
 from ..surface import Surface
 from .base import Controller
+from .limits import U_MAX_PARAM, ForceLimit
 
 
 def sat(v: float) -> float:
@@ -42,6 +43,17 @@ def equivalent_length(p: CartPoleParams) -> float:
 def natural_rate(p: CartPoleParams) -> float:
     """``sqrt(g / L_eq)`` [1/s], the pendulum's time scale."""
     return math.sqrt(p.g / equivalent_length(p))
+
+
+SMC_ETA = 2.0  # SMC's reaching gain (units of S per s); NNSMC's K is matched to it
+
+
+def default_gain_at_upright(p: CartPoleParams) -> float:
+    """``alpha1 b1 + alpha2 b2`` at upright for the default surface on the plant ``p``."""
+    from ..model import terms
+
+    _, _, b1, b2 = terms(p, 0.0, 0.0)
+    return -1.0 * b1 - KAPPA * equivalent_length(p) * b2
 
 
 SURFACE_PARAMS: dict[str, Param] = {
@@ -79,8 +91,9 @@ class HierarchicalSMC(Controller):
     signal_names = ("S", "ueq", "usw")
     PARAMS = {
         **SURFACE_PARAMS,
-        "eta": Param(2.0, "chosen", "reaching gain eta of eq. 10 [units of S per s]", check="positive"),
+        "eta": Param(SMC_ETA, "chosen", "reaching gain eta of eq. 10 [units of S per s]", check="positive"),
         "phi": Param(0.05, "chosen", "boundary-layer half-width of sat(S/phi) [units of S]", check="positive"),
+        "u_max": U_MAX_PARAM,
     }
     DESIGNS = {
         "default": DEFAULT_SURFACE,
@@ -93,6 +106,7 @@ class HierarchicalSMC(Controller):
         self.surf = Surface(p["c1"], p["c2"], p["alpha1"], p["alpha2"])
         self.eta = float(p["eta"])
         self.phi = float(p["phi"])
+        self.limit = ForceLimit(p.get("u_max"))  # counts clipped steps (dm_control's ±10 N)
 
     def surface(self) -> dict[str, float]:
         s = self.surf
@@ -102,7 +116,7 @@ class HierarchicalSMC(Controller):
         s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
         usw = -self.eta * switching(self.switch, s, self.phi) / gs
         self.signals = (s, ueq, usw)
-        return ueq + usw
+        return self.limit(ueq + usw)
 
 
 class SaturatedSMC(HierarchicalSMC):

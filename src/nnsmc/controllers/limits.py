@@ -1,0 +1,49 @@
+"""An optional force limit shared by the controllers that accept ``u_max``.
+
+A real actuator saturates (dm_control's cartpole: ``|ctrl| <= 1`` with gear 10,
+so ``|u| <= 10 N``).  A controller that knows the limit clips its own output,
+so that what it believes it applied is what the plant received (the STSMC's
+integrator uses this for anti-windup), and counts how often it clipped.
+"""
+
+from __future__ import annotations
+
+from ..params import Param
+
+U_MAX_PARAM = Param(None, "chosen", "force limit [N]: the law's output is clipped to [-u_max, u_max] and clipped "
+                    "steps are counted; none = unlimited (the paper's plant has no limit)",
+                    check="positive", optional=True)
+
+
+class ForceLimit:
+    """Clip a force to ``[-u_max, u_max]`` and count the clipped steps.
+
+    Parameters
+    ----------
+    u_max : float or None
+        Force limit [N]; ``None`` passes every force through.
+    """
+
+    def __init__(self, u_max: float | None) -> None:
+        self.u_max = None if u_max is None else float(u_max)
+        self.steps = 0
+        self.clipped = 0
+
+    def reset(self) -> None:
+        """Forget the counts."""
+        self.steps = 0
+        self.clipped = 0
+
+    def __call__(self, u: float) -> float:
+        """``u`` clipped to the limit."""
+        self.steps += 1
+        lim = self.u_max
+        if lim is None or not abs(u) > lim:  # NaN passes through: the runner reports it
+            return u
+        self.clipped += 1
+        return lim if u > lim else -lim
+
+    @property
+    def fraction(self) -> float:
+        """Fraction of the calls since the last reset that were clipped."""
+        return self.clipped / self.steps if self.steps else 0.0
