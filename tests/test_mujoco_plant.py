@@ -202,14 +202,13 @@ def test_second_perturbed_plant_is_refused_while_one_is_active():
     assert mujoco.get_mjcb_passive() is None
 
 
-@pytest.mark.xfail(strict=True, raises=ModelError,
-                   reason="src bug: MjSpec.compile() fails ('engine error: Python exception raised') whenever "
-                   "a Python mjcb_passive is installed, so while a perturbed MujocoPlant is active no other "
-                   "model can be built; build_model reports it as 'cannot compile the MJCF twin'")
 def test_building_a_model_while_a_perturbed_plant_is_active():
+    # MjSpec.compile() fails while a Python passive callback is installed; build_model lifts it.
     with MujocoPlant(PAPER, scenario("matched"), DT) as first:
         first.reset((0.0, 0.0, 0.1, 0.0))
+        callback = mujoco.get_mjcb_passive()
         build_model(PAPER)
+        assert mujoco.get_mjcb_passive() is callback  # restored for the active plant
 
 
 class Corrupter:
@@ -249,8 +248,6 @@ def test_mujoco_auto_reset_is_reported_as_divergence(what, warning, k):
     assert np.all(np.isfinite(result.x[:-1]))
 
 
-@pytest.mark.xfail(strict=True, reason="src bug: MujocoPlant.step detects a reset only by time not advancing; "
-                   "a reset on the first step goes 0 -> dt and is missed")
 @pytest.mark.parametrize("what", ["qvel", "qpos"])
 def test_mujoco_auto_reset_on_first_step_is_reported(what):
     plant = MujocoPlant(PAPER, Scenario(), DT)
@@ -258,9 +255,8 @@ def test_mujoco_auto_reset_on_first_step_is_reported(what):
     assert result.diverged and result.metrics["t_fail"] == DT
 
 
-@pytest.mark.xfail(strict=True, reason="src bug: MuJoCo treats |ctrl| > 1e10 as 0 with only a warning "
-                   "(mjWARN_BADCTRL, no reset); MujocoPlant.step does not read the warning counters")
 def test_force_beyond_mujoco_limit_is_not_silently_zeroed(recorder):
     ctrl = recorder(force=lambda k, t, x: 1e11 if k >= 10 else 0.0)
     result = simulate(MujocoPlant(PAPER, Scenario(), DT), ctrl, (0.0, 0.0, 0.1, 0.0), 50, dt=DT, yd=2.0)
     assert result.diverged
+    assert "BADCTRL" in result.reason and result.metrics["t_fail"] == 11 * DT  # the step with u = 1e11

@@ -16,6 +16,7 @@ from typing import Any
 from . import scenarios
 from .controllers import controller_class
 from .errors import InputError
+from .faults import FAULT_NAMES, Faults
 from .model import CartPoleParams
 from .params import PLANT_PARAMS, RUN_PARAMS, X0_DEFAULT, Param, parse_vector
 from .plants import PLANT_NAMES
@@ -27,6 +28,19 @@ SCENARIO_PARAMS: dict[str, Param] = {
     "d2_phase": Param(0.0, "chosen", "phase of d2 [rad]; the paper's d2 has none"),
     "fu1_gain": Param(0.0, "paper", "gain of dfu1 = gain x1 cos x1 on y_ddot (unmatched: 0.22)"),
     "fu2_gain": Param(0.0, "paper", "gain of dfu2 = gain x3 cos x2 on theta_ddot (unmatched: 1.2)"),
+    # Faults (not in the paper; the paper names actuator failure as a cause of underactuation).
+    "push_force": Param(0.0, "chosen", "horizontal push [N] on the cart or the bob (0: none)"),
+    "push_time": Param(0.0, "chosen", "start of the push [s]", check="nonneg"),
+    "push_duration": Param(0.05, "chosen", "length of the push [s]", check="positive"),
+    "push_at": Param("cart", "chosen", "where the push acts", kind="str", choices=("cart", "bob")),
+    "noise_y": Param(0.0, "chosen", "standard deviation of the noise on the measured y [m]", check="nonneg"),
+    "noise_ydot": Param(0.0, "chosen", "standard deviation of the noise on the measured y_dot [m/s]", check="nonneg"),
+    "noise_theta": Param(0.0, "chosen", "standard deviation of the noise on the measured theta [rad]", check="nonneg"),
+    "noise_thetadot": Param(0.0, "chosen", "standard deviation of the noise on the measured theta_dot [rad/s]", check="nonneg"),
+    "delay": Param(0.0, "chosen", "measurement delay [s], an integer multiple of dt", check="nonneg"),
+    "gain": Param(1.0, "chosen", "actuator gain from fault_time on (a loss is < 1)"),
+    "force_limit": Param(None, "chosen", "actuator force limit [N] from fault_time on; none = unlimited", check="positive", optional=True),
+    "fault_time": Param(0.0, "chosen", "time [s] from which the actuator faults act", check="nonneg"),
 }
 
 # Keys a TOML config may hold at top level besides [params].
@@ -64,7 +78,20 @@ class RunConfig:
         return self.nominal_params().scaled(self.run["mass_scale"].value)
 
     def scenario_obj(self) -> scenarios.Scenario:
-        return scenarios.Scenario(name=self.scenario, **{k: v.value for k, v in self.disturbance.items()})
+        return scenarios.Scenario(name=self.scenario, **{k: v.value for k, v in self.disturbance.items()
+                                                         if k in scenarios.PARAM_NAMES})
+
+    def faults_obj(self) -> Faults:
+        return Faults(**{k: v.value for k, v in self.disturbance.items() if k in FAULT_NAMES})
+
+    @property
+    def control_period(self) -> float:
+        cp = self.run["control_period"].value
+        return self.run["dt"].value if cp is None else cp
+
+    @property
+    def control_every(self) -> int:
+        return int(round(self.control_period / self.run["dt"].value))
 
     def controller_params(self) -> dict[str, Any]:
         return {k: v.value for k, v in self.gains.items()}
@@ -242,5 +269,13 @@ def resolve(
                 raise InputError(f"the {design_name} design of {ctrl_name} is undefined for the nominal plant "
                                  f"({plant}): {name} cannot be derived ({exc})") from None
             cfg.gains[name] = Value(value, val.source)
-    steps_for(cfg.run["duration"].value, cfg.run["dt"].value)
+    dt = cfg.run["dt"].value
+    steps_for(cfg.run["duration"].value, dt)
+    for name, value in (("control_period", cfg.run["control_period"].value), ("delay", cfg.disturbance["delay"].value)):
+        if value:
+            ratio = value / dt
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                raise InputError(f"{name} = {value!r} is not allowed: it must be an integer multiple of dt = {dt!r}")
+    cfg.scenario_obj()  # validates the disturbance and push terms
+    cfg.faults_obj()
     return cfg

@@ -126,5 +126,8 @@ RUN_PARAMS: dict[str, Param] = {
     "yd": Param(2.0, "paper", "target cart position [m] (section 6)"),
     "mass_scale": Param(1.0, "chosen", "true M and m are the nominal ones times this (0.8 and 1.2 are the paper's 20 % error)", check="positive"),
     "theta_limit": Param(math.pi / 2, "chosen", "|theta| [rad] beyond which a stabilising run has failed: the pendulum is below horizontal", check="positive"),
+    "rail": Param(None, "chosen", "half-length of the rail [m]: a run whose cart reaches |y| > rail has failed; none = unlimited", check="positive", optional=True),
+    "control_period": Param(None, "chosen", "control period [s], an integer multiple of dt; none = dt (the controller runs every step)", check="positive", optional=True),
+    "seed": Param(0, "chosen", "seed of the run's only random generator (sensor noise)", kind="int", check="nonneg"),
 }
 X0_DEFAULT = (0.0, 0.0, 0.1, 0.0)  # paper, section 6

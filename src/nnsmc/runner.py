@@ -21,6 +21,7 @@ from . import metrics as metrics_mod
 from .config import RunConfig
 from .controllers import Controller, controller_class
 from .errors import InputError
+from .faults import Actuator, Faults, Sensor
 from .model import State
 from .plants import Plant
 from .plants.analytic import AnalyticPlant
@@ -70,13 +71,14 @@ def make_plant(cfg: RunConfig, integrator: str = "rk4") -> Plant:
 
 
 def make_controller(cfg: RunConfig) -> Controller:
-    """The controller of ``cfg``, built on the *nominal* plant only."""
+    """The controller of ``cfg``, built on the *nominal* plant only, at its control period."""
     cls = controller_class(cfg.controller)
-    return cls(cfg.controller_params(), cfg.nominal_params(), cfg.run["dt"].value, cfg.run["yd"].value)
+    return cls(cfg.controller_params(), cfg.nominal_params(), cfg.control_period, cfg.run["yd"].value)
 
 
 def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, dt: float, yd: float,
-             theta_limit: float | None = None) -> RunResult:
+             theta_limit: float | None = None, rail: float | None = None, control_every: int = 1,
+             faults: Faults | None = None, rng: np.random.Generator | None = None) -> RunResult:
     """Run ``n_steps`` steps of the closed loop and return the trajectory and metrics.
 
     Parameters
@@ -84,18 +86,38 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     plant : Plant
         True plant; must have been built with time step ``dt``.
     controller : Controller
-        Sees only ``(t, x)``.
+        Sees only ``(t, x_measured)``.
     x0 : tuple of 4 floats
     n_steps : int
         Number of steps; the trajectory has ``n_steps + 1`` rows unless the run fails.
     theta_limit : float, optional
         Failure threshold on |theta| for stabilising controllers; ``None`` disables it.
+    rail : float, optional
+        The cart must keep ``|y| <= rail`` (every controller); ``None``: no rail.
+    control_every : int
+        The controller runs every ``control_every`` steps; its force is held in between.
+    faults : Faults, optional
+        Sensor and actuator faults; ``None`` or all defaults take the fault-free path.
+    rng : numpy.random.Generator, optional
+        The run's only source of randomness (sensor noise); required when noisy.
     """
     if n_steps < 0:
         raise InputError(f"n_steps = {n_steps!r} is not allowed: it must be >= 0")
+    if control_every < 1:
+        raise InputError(f"control_every = {control_every!r} is not allowed: it must be >= 1")
     names = tuple(controller.signal_names)
-    width = len(BASE_COLUMNS) + len(names)
-    nan_signals = tuple(math.nan for _ in names)
+    sense = act = None
+    extra_names: tuple[str, ...] = ()
+    if faults is not None and faults.sensing:
+        if faults.noisy and rng is None:
+            raise InputError("sensor noise needs a seeded random generator (rng)")
+        sense = Sensor(faults, dt, x0, rng if rng is not None else np.random.default_rng(0))
+        extra_names += ("y_meas", "y_dot_meas", "theta_meas", "theta_dot_meas")
+    if faults is not None and faults.actuating:
+        act = Actuator(faults)
+        extra_names = ("u_cmd",) + extra_names
+    width = len(BASE_COLUMNS) + len(names) + len(extra_names)
+    nan_signals = tuple(math.nan for _ in names + extra_names)
     # The rows go one after another into one flat list of floats: a list of row
     # tuples would add a tracked object a step and set off the garbage collector
     # every few hundred steps (~0.1 µs a step; benchmarks/bench_step.py).
@@ -104,6 +126,7 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     reason: str | None = None
     faulted = False
     lim = theta_limit if (theta_limit is not None and controller.stabilising) else math.inf
+    rail_lim = rail if rail is not None else math.inf
     plant.reset(x0)
     controller.reset()
     step = plant.step
@@ -112,26 +135,40 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     # The same call as ``controller(t, x)`` (the class's __call__), but ~0.1 µs a
     # step cheaper: calling an instance goes through the type's call slot.
     control = MethodType(type(controller).__call__, controller)
+    u = u_cmd = 0.0
+    extras: tuple[float, ...] = ()
+    fault = plant.fault()  # e.g. MuJoCo warned while computing the initial state
     try:
         for k in range(n_steps + 1):
             t = k * dt
             x = state()
             y, yv, th, thv = x
             s = y + yv + th + thv
-            if s - s != 0.0:  # NaN or inf anywhere in x
-                reason = "non-finite state"
+            if s - s != 0.0 or fault is not None:  # NaN or inf anywhere in x
+                reason = fault or "non-finite state"
                 record((t, y, yv, th, thv, math.nan) + nan_signals)
                 break
             if not abs(th) <= lim:
-                reason = f"|theta| = {abs(th):.3g} rad exceeds theta_limit = {lim:.3g} rad"
+                reason = f"|theta| = {abs(th):.4g} rad exceeds theta_limit = {lim:.4g} rad"
                 record((t, y, yv, th, thv, math.nan) + nan_signals)
                 break
-            u = control(t, x)
-            if u - u != 0.0:
-                reason = f"controller returned a non-finite force ({u})"
-                record((t, y, yv, th, thv, math.nan) + controller.signals)
+            if not abs(y) <= rail_lim:
+                reason = f"the cart left the rail: |y| = {abs(y):.4g} m > rail = {rail_lim:.4g} m"
+                record((t, y, yv, th, thv, math.nan) + nan_signals)
                 break
-            record((t, y, yv, th, thv, u) + controller.signals)
+            if k % control_every == 0:
+                xm = sense(x) if sense is not None else x
+                u_cmd = control(t, xm)
+                if u_cmd - u_cmd != 0.0:
+                    reason = f"controller returned a non-finite force ({u_cmd})"
+                    record((t, y, yv, th, thv, math.nan) + controller.signals + nan_signals[len(names):])
+                    break
+                if act is not None or sense is not None:
+                    extras = ((u_cmd,) if act is not None else ()) + (tuple(xm) if sense is not None else ())
+                u = act(t, u_cmd) if act is not None else u_cmd
+            elif act is not None:
+                u = act(t, u_cmd)  # the held command meets the fault state of this step
+            record((t, y, yv, th, thv, u) + controller.signals + extras)
             if k == n_steps:
                 break
             step(u)
@@ -153,16 +190,22 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     t_fail = float(data[-1, 0]) if diverged else None
     m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)
     m["reason"] = reason
-    return RunResult(columns=BASE_COLUMNS + names, data=data, metrics=m, reason=reason)
+    return RunResult(columns=BASE_COLUMNS + names + extra_names, data=data, metrics=m, reason=reason)
 
 
 def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:
-    """Build the plant and controller of ``cfg`` and simulate."""
+    """Build the plant and controller of ``cfg`` and simulate.
+
+    The run's randomness (sensor noise) comes from one generator seeded with the
+    run's ``seed``, so the same configuration gives the same bytes.
+    """
     plant = make_plant(cfg, integrator)
     controller = make_controller(cfg)
     result = simulate(
         plant, controller, cfg.run["x0"].value, cfg.n_steps,
         dt=cfg.run["dt"].value, yd=cfg.run["yd"].value, theta_limit=cfg.run["theta_limit"].value,
+        rail=cfg.run["rail"].value, control_every=cfg.control_every, faults=cfg.faults_obj(),
+        rng=np.random.default_rng(cfg.run["seed"].value),
     )
     result.config = cfg
     return result

@@ -19,6 +19,7 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=str, default=None, help="time step [s] (default 0.001)")
     p.add_argument("--x0", type=str, default=None, help="initial state y,ydot,theta,thetadot (default 0,0,0.1,0)")
     p.add_argument("--yd", type=str, default=None, help="target position [m] (default 2)")
+    p.add_argument("--seed", type=str, default=None, help="seed of the run's random generator (default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override any parameter by name (applied last)")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="TOML file with run keys and a [params] table")
 
@@ -27,6 +28,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     return resolve(
         plant=args.plant, controller=args.controller, scenario=args.scenario, design=args.design,
         x0=args.x0,
-        run_values={"mass_scale": args.mass_scale, "duration": args.duration, "dt": args.dt, "yd": args.yd},
+        run_values={"mass_scale": args.mass_scale, "duration": args.duration, "dt": args.dt, "yd": args.yd,
+                    "seed": args.seed},
         config_file=args.config, sets=parse_sets(args.set),
     )

@@ -11,6 +11,28 @@ from ..scenarios import Scenario
 INTEGRATORS = {"rk4": rk4_step, "euler": euler_step}
 
 
+def _total_accel(p: CartPoleParams, scenario: Scenario):
+    """The scenario's extra accelerations, pushes included (``M(q)^-1 Q``), or ``None``."""
+    if not scenario.active:
+        return None
+    if not scenario.push_force:
+        return scenario.accel
+    lever = p.L
+    mt, ml, inertia = p.M + p.m, p.m * p.lc, p.hinge_inertia
+
+    def accel(t: float, y: float, yd: float, th: float, thd: float) -> tuple[float, float]:
+        a_y, a_th = scenario.accel(t, y, yd, th, thd)
+        qy, qth = scenario.push(t, th, lever)
+        if qy or qth:
+            off = ml * math.cos(th)
+            det = mt * inertia - off * off
+            a_y += (inertia * qy - off * qth) / det
+            a_th += (mt * qth - off * qy) / det
+        return a_y, a_th
+
+    return accel
+
+
 class AnalyticPlant:
     """Eq. 14 with the true parameters ``params`` and the scenario's disturbances.
 
@@ -34,7 +56,7 @@ class AnalyticPlant:
         self.scenario = scenario
         self.dt = float(dt)
         self._step = INTEGRATORS[integrator]
-        self._accel = scenario.accel if scenario.active else None
+        self._accel = _total_accel(params, scenario)
         self._x: State = (0.0, 0.0, 0.0, 0.0)
         self._k = 0
 

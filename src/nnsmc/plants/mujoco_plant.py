@@ -82,10 +82,19 @@ def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path
         site = spec.site(name)
         if site is not None:
             site.pos = [yd, site.pos[1], site.pos[2]]
+    # MjSpec.compile() fails ("Python exception raised") while a Python passive
+    # callback is installed, e.g. by a perturbed plant that is being stepped;
+    # lift it for the compilation only (single-threaded: nothing steps meanwhile).
+    active = mujoco.get_mjcb_passive()
+    if active is not None:
+        mujoco.set_mjcb_passive(None)
     try:
         return spec.compile()
     except Exception as exc:
         raise ModelError(f"cannot compile the MJCF twin: {str(exc).strip().splitlines()[0]}") from None
+    finally:
+        if active is not None:
+            mujoco.set_mjcb_passive(active)
 
 
 def full_mass_matrix(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -129,6 +138,10 @@ class MujocoPlant:
         self._v_mv = memoryview(self._qvel)
         self._u_mv = memoryview(self._ctrl)
         self._callback_installed = False
+        self._warning_installed = False
+        self._previous_warning = None
+        self._warning_log: list[str] = []
+        self._pushes = bool(scenario.push_force)
         self._last_time = 0.0
         self._fault: str | None = None
         self._accel_buf = np.zeros(2)
@@ -136,13 +149,27 @@ class MujocoPlant:
 
     # --- disturbance injection -------------------------------------------------
     def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        a_y, a_th = self.scenario.accel(data.time, data.qpos[0], data.qvel[0], data.qpos[1], data.qvel[1])
+        t, q, v = data.time, data.qpos, data.qvel
+        a_y, a_th = self.scenario.accel(t, q[0], v[0], q[1], v[1])
         self._accel_buf[0] = a_y
         self._accel_buf[1] = a_th
         mujoco.mj_mulM(model, data, self._force_buf, self._accel_buf)
+        if self._pushes:
+            qy, qth = self.scenario.push(t, q[1], self.params.L)
+            self._force_buf[0] += qy
+            self._force_buf[1] += qth
         data.qfrc_passive[:] += self._force_buf
 
+    def _on_warning(self, message: str) -> None:
+        # MuJoCo calls this instead of printing (and writing MUJOCO_LOG.TXT); a
+        # warning means it zeroed a bad ctrl or reset a bad state: the step is void.
+        self._warning_log.append(message.strip())
+
     def _install(self) -> None:
+        if not self._warning_installed:
+            self._previous_warning = mujoco.get_mju_user_warning()
+            mujoco.set_mju_user_warning(self._on_warning)
+            self._warning_installed = True
         if not self.scenario.active or self._callback_installed:
             return
         if mujoco.get_mjcb_passive() is not None:
@@ -151,10 +178,14 @@ class MujocoPlant:
         self._callback_installed = True
 
     def close(self) -> None:
-        """Remove the process-wide callback.  Safe to call twice."""
+        """Remove the process-wide callbacks and check MuJoCo's counters.  Safe to call twice."""
         if self._callback_installed:
             mujoco.set_mjcb_passive(None)
             self._callback_installed = False
+        if self._warning_installed:
+            mujoco.set_mju_user_warning(self._previous_warning)
+            self._warning_installed = False
+            self._previous_warning = None
 
     def __enter__(self) -> "MujocoPlant":
         return self
@@ -173,20 +204,21 @@ class MujocoPlant:
         mujoco.mj_resetData(self.model, self.data)
         self._qpos[0], self._qpos[1] = x0[0], x0[2]
         self._qvel[0], self._qvel[1] = x0[1], x0[3]
+        self._warning_log.clear()
         self._install()
         mujoco.mj_forward(self.model, self.data)
         self._last_time = self.data.time
-        self._fault = None
+        self._fault = self._warning_text() if self._warning_log else None
 
     def step(self, u: float) -> None:
         self._u_mv[0] = u
         data = self.data
         mujoco.mj_step(self.model, data)
-        # MuJoCo resets the simulation (time back to 0) on a bad state and only
-        # counts a warning; time not advancing is the cheap per-step tell.
+        # MuJoCo resets a bad state (time back to 0) or zeroes a bad ctrl and only
+        # warns: the warning handler's log and time not advancing are the tells.
         t = data.time
-        if not t > self._last_time:
-            self._fault = self.warnings() or "MuJoCo reset the simulation"
+        if self._warning_log or not t > self._last_time:
+            self._fault = self._warning_text()
         self._last_time = t
 
     def state(self) -> State:
@@ -195,6 +227,13 @@ class MujocoPlant:
 
     def fault(self) -> str | None:
         return self._fault
+
+    def _warning_text(self) -> str:
+        counters = self.warnings()
+        text = "; ".join(dict.fromkeys(self._warning_log))  # unique, in order
+        if counters and text:
+            return f"{counters} ({text})"
+        return counters or (f"MuJoCo warning: {text}" if text else "MuJoCo reset the simulation")
 
     def warnings(self) -> str | None:
         """MuJoCo's warning counters as one line, or ``None`` if there are none."""
