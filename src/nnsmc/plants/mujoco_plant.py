@@ -143,13 +143,25 @@ class MujocoPlant:
         self._warning_log: list[str] = []
         self._pushes = bool(scenario.push_force)
         self._last_time = 0.0
+        self._k = 0
         self._fault: str | None = None
         self._accel_buf = np.zeros(2)
         self._force_buf = np.zeros(2)
 
     # --- disturbance injection -------------------------------------------------
+    def _stage_time(self, data: mujoco.MjData) -> float:
+        """The RK4 stage's time computed as the analytic plant computes it.
+
+        MuJoCo accumulates ``time += dt``; after 10 000 steps of 1 ms that is off by
+        ulps from ``k dt``, enough to move a push's start or end by a whole stage.
+        The stage (offset 0, dt/2 or dt) is read off MuJoCo's time and added to ``k dt``.
+        """
+        tk = self._k * self.dt
+        off = data.time - self._last_time
+        return tk if off < 0.25 * self.dt else tk + 0.5 * self.dt if off < 0.75 * self.dt else tk + self.dt
+
     def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        t, q, v = data.time, data.qpos, data.qvel
+        t, q, v = self._stage_time(data), data.qpos, data.qvel
         a_y, a_th = self.scenario.accel(t, q[0], v[0], q[1], v[1])
         self._accel_buf[0] = a_y
         self._accel_buf[1] = a_th
@@ -208,6 +220,7 @@ class MujocoPlant:
         self._install()
         mujoco.mj_forward(self.model, self.data)
         self._last_time = self.data.time
+        self._k = 0
         self._fault = self._warning_text() if self._warning_log else None
 
     def step(self, u: float) -> None:
@@ -220,6 +233,7 @@ class MujocoPlant:
         if self._warning_log or not t > self._last_time:
             self._fault = self._warning_text()
         self._last_time = t
+        self._k += 1
 
     def state(self) -> State:
         q, v = self._q_mv, self._v_mv
