@@ -3,4 +3,4 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 cd "$ROOT"
-exec nnsmc reproduce "$@"
+exec nnsmc reproduce --overwrite "$@"

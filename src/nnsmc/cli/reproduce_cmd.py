@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+from ..errors import InputError
+from .render_cmd import add_gl_option
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -10,18 +14,29 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="renders/paper", metavar="DIR", help="output directory (default renders/paper)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: min(2, cores))")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=main)
+    p.add_argument("--no-video", action="store_true", help="skip the videos and the poster")
+    p.add_argument("--no-robustness", action="store_true", help="skip the Monte Carlo robustness section")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    p.add_argument("--overwrite", action="store_true", help="replace the files of an existing output directory")
+    add_gl_option(p)
+    p.set_defaults(func=main, renders=lambda a: not a.no_video)
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..errors import InputError
     from ..report.reproduce import reproduce
 
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers = {args.workers} is not allowed: it must be >= 1")
-    res = reproduce(args.out, workers=args.workers, progress=not args.no_progress)
+    if args.seed < 0:
+        raise InputError(f"--seed = {args.seed} is not allowed: it must be >= 0")
+    res = reproduce(args.out, workers=args.workers, progress=not args.no_progress, overwrite=args.overwrite,
+                    videos=not args.no_video, seed=args.seed, robustness=not args.no_robustness)
     print(f"reproduction: {len(res['records'])} runs in {res['elapsed_s']:.1f} s")
     for c in res["claims"]:
         print(f"  claim {c['id']}: {c['verdict']:13s} {c['claim']}")
-    print(f"wrote {args.out}/REPORT.md, claims.json, metrics.json, metrics.md, figures/, runs/")
+    print(f"wrote {args.out}/REPORT.md, claims.json, metrics.json, metrics.md, figures/, runs/"
+          + (", videos/, poster.png" if res["videos"] else ""))
+    if res["video_error"]:
+        print(f"nnsmc: error: videos not written: {res['video_error']}", file=sys.stderr)
+        return 1
     return 0

@@ -11,7 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-COLORS = {"smc": "tab:red", "smc-sat": "tab:orange", "iansmc": "tab:blue", "nnsmc": "tab:green"}
+COLORS = {"smc": "tab:red", "smc-sat": "tab:orange", "iansmc": "tab:blue", "nnsmc": "tab:green",
+          "lqr": "tab:purple", "stsmc": "tab:brown"}
 STYLE = {0.8: "--", 1.2: "-"}
 
 
@@ -31,8 +32,10 @@ def _get(rec: dict, name: str) -> np.ndarray:
 
 
 def compare(path: Path, records: list[dict], signal: str, title: str, ylabel: str, offset: float = 0.0,
-            legend_key=lambda r: f"{r['controller']} (mass x{r['mass_scale']:g})", xlim: float | None = None) -> Path:
-    """One signal of several runs against time."""
+            legend_key=lambda r: f"{r['controller']} (mass x{r['mass_scale']:g})", xlim: float | None = None) -> Path | None:
+    """One signal of several runs against time (nothing is written for no runs)."""
+    if not records:
+        return None
     fig, ax = plt.subplots(figsize=(8, 4))
     for r in records:
         y = _get(r, signal) - offset

@@ -18,21 +18,22 @@ from ..surface import Surface, admissibility
 from ..versions import versions
 from . import claims as claims_mod
 from . import figures
-from .runs import PAPER_CONTROLLERS, RunSpec, execute, run_matrix
+from .runs import ALL_CONTROLLERS, FAULTS, PAPER_CONTROLLERS, RunSpec, execute, run_matrix
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
 
-def _worker(args: tuple[RunSpec, str, float]) -> dict[str, Any]:
-    spec, out, duration = args
-    return execute(spec, out, duration)
+def _worker(args: tuple[RunSpec, str, float, int]) -> dict[str, Any]:
+    spec, out, duration, seed = args
+    return execute(spec, out, duration, seed)
 
 
-def run_all(specs: list[RunSpec], out: Path, duration: float, workers: int, progress: bool = True) -> list[dict]:
+def run_all(specs: list[RunSpec], out: Path, duration: float, workers: int, progress: bool = True,
+            seed: int = 0) -> list[dict]:
     """Run every spec, in parallel processes (each owns its MuJoCo callbacks)."""
     from tqdm import tqdm
 
-    jobs = [(s, str(out), duration) for s in specs]
+    jobs = [(s, str(out), duration, seed) for s in specs]
     records: list[dict] = []
     bar = tqdm(total=len(jobs), desc="reproduce", unit="run", disable=not progress, dynamic_ncols=True)
     try:
@@ -64,7 +65,8 @@ def make_figures(records: list[dict], out: Path, yd: float) -> list[tuple[str, s
     ctrl3 = [r for r in base if r["controller"] in ("smc-sat", "iansmc", "nnsmc")]
 
     def add(name: str, caption: str) -> None:
-        figs.append((f"figures/{name}", caption))
+        if (d / name).is_file():  # a figure whose runs are not in this reproduction is not drawn
+            figs.append((f"figures/{name}", caption))
 
     for fig_y, fig_th, scen, what in (("fig04", "fig05", "none", "without perturbation"),
                                       ("fig06", "fig07", "matched", "with matched perturbations"),
@@ -92,7 +94,12 @@ def make_figures(records: list[dict], out: Path, yd: float) -> list[tuple[str, s
                         "Fig. 14 zoom: first 3 s", "force [N]", xlim=3.0)
         add("fig14_ueq_vs_nn.png", "Fig. 14: equivalent control (true plant, nominal model) against the NN's output")
         add("fig14b_ueq_vs_nn_zoom.png", "Fig. 14, first 3 s (learning transient)")
-    rs = [r for r in base if r["scenario"] == "matched" and r["mass_scale"] == 1.2]
+    for scen in ("none", "matched", "unmatched"):
+        rs = [r for r in base if r["scenario"] == scen and r["mass_scale"] == 1.2]
+        figures.compare(d / f"all_controllers_{scen}.png", rs, "y", f"Every controller, baselines included: y - yd, {scen}, mass x1.2 (MuJoCo)",
+                        "y - yd [m]", offset=yd)
+        add(f"all_controllers_{scen}.png", f"Every controller (lqr and stsmc baselines included), {scen}, mass x1.2")
+    rs = [r for r in base if r["scenario"] == "matched" and r["mass_scale"] == 1.2 and "S" in r["_columns"]]
     figures.compare(d / "sliding_variable_matched.png", rs, "S", "Sliding variable S, matched, mass x1.2 (MuJoCo)", "S", xlim=10)
     add("sliding_variable_matched.png", "S(t) of every controller, matched, mass x1.2")
     for r in _pick(base, controller="iansmc", scenario="matched", mass_scale=1.2):
@@ -149,7 +156,9 @@ def metrics_tables(records: list[dict]) -> str:
             "chattering", "diverged", "t_fail")
     lines = []
     groups = [("default design", [r for r in records if r["design"] == "default" and r["variant"] == "default"]),
-              ("variants as printed", [r for r in records if r["variant"] != "default" or r["design"] != "default"])]
+              ("variants as printed", [r for r in records if (r["variant"] != "default" or r["design"] != "default")
+                                       and not r["variant"].startswith("fault-")]),
+              ("faults", [r for r in records if r["variant"].startswith("fault-")])]
     for title, rs in groups:
         for scen in ("none", "matched", "unmatched"):
             sub = [r for r in rs if r["scenario"] == scen]
@@ -159,6 +168,51 @@ def metrics_tables(records: list[dict]) -> str:
             for r in sub:
                 lines.append(f"| {r['run_id']} | " + " | ".join(_fmt(r["metrics"][k]) for k in keys) + " |")
             lines.append("")
+    return "\n".join(lines)
+
+
+def comparison_tables(records: list[dict]) -> str:
+    """One table per scenario: every controller side by side (means over mass scales and plants)."""
+    keys = ("y_err_late_max", "y_err_final", "theta_max", "settling_time_y", "iae_y", "effort", "u_max", "chattering")
+    lines = []
+    for scen in ("none", "matched", "unmatched"):
+        lines += [f"### {scen}", "", "| controller | runs | diverged | " + " | ".join(f"mean {k}" for k in keys) + " |",
+                  "|---" * (len(keys) + 3) + "|"]
+        for c in ALL_CONTROLLERS:
+            rs = [r for r in records if r["controller"] == c and r["scenario"] == scen and r["design"] == "default"
+                  and r["variant"] == "default"]
+            if not rs:
+                continue
+            cells = []
+            for k in keys:
+                vals = [r["metrics"][k] for r in rs if r["metrics"][k] is not None]
+                cells.append(_fmt(sum(vals) / len(vals)) if len(vals) == len(rs) else "n/a")
+            lines.append(f"| {c} | {len(rs)} | {sum(r['metrics']['diverged'] for r in rs)} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def fault_table(records: list[dict]) -> str:
+    """Each controller under each fault (analytic, matched, mass x1.2): survived and late error, or failure."""
+    names = list(FAULTS)
+    lines = ["| fault | what |", "|---|---|"] + [f"| {n} | {FAULTS[n][1]} |" for n in names]
+    lines += ["", "Cell: max |y - yd| over the second half [m] and max |theta| [rad], or the failure time.", "",
+              "| controller | no fault | " + " | ".join(names) + " |", "|---" * (len(names) + 2) + "|"]
+
+    def cell(r: dict | None) -> str:
+        if r is None:
+            return "n/a"
+        m = r["metrics"]
+        if m["diverged"]:
+            return f"**fails at {m['t_fail']:.2f} s**"
+        return f"{_fmt(m['y_err_late_max'], 3)} / {_fmt(m['theta_max'], 3)}"
+
+    for c in ALL_CONTROLLERS:
+        row = [cell(next((r for r in records if r["controller"] == c and r["variant"] == "default" and r["design"] == "default"
+                          and r["scenario"] == "matched" and r["mass_scale"] == 1.2 and r["plant"] == "analytic"), None))]
+        for n in names:
+            row.append(cell(next((r for r in records if r["controller"] == c and r["variant"] == f"fault-{n}"), None)))
+        lines.append(f"| {c} | " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
@@ -188,7 +242,8 @@ def parameter_table(records: list[dict]) -> str:
 
 
 def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[str, str]], diffs: list[dict],
-                 surfaces: dict[str, dict], elapsed: float) -> None:
+                 surfaces: dict[str, dict], elapsed: float, videos: list[tuple[str, str]] | None = None,
+                 video_error: str | None = None, extra_sections: list[str] | None = None) -> None:
     lines = ["# Reproduction of the paper's cart-pendulum results", "",
              f"Generated by `nnsmc reproduce` in {elapsed:.0f} s ({len(records)} runs of 20 s at dt = 1 ms; "
              f"versions {versions()}).", "",
@@ -225,7 +280,19 @@ def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[
               "## Figures", ""]
     for f, cap in figs:
         lines += [f"### {cap}", "", f"![{cap}]({f})", ""]
-    lines += ["## Parameters", "", "`paper`: printed in the paper; `chosen`: nnsmc's choice (docs/design.md says why).", "",
+    lines += ["## Every controller side by side", "",
+              "Means over the two mass scales and the two plants (4 runs each); lqr and stsmc are the baselines "
+              "(docs/baselines.md).", "", comparison_tables(records), "",
+              "## Robustness to faults", "", "Analytic plant, matched scenario, mass x1.2, seed fixed; "
+              "fault parameters are `chosen` (nnsmc.report.runs.FAULTS).", "", fault_table(records), ""]
+    for section in extra_sections or []:
+        lines += [section, ""]
+    lines += ["## Videos", ""]
+    if video_error:
+        lines += [f"Videos were not written: {video_error}", ""]
+    for f, cap in videos or []:
+        lines.append(f"- [{f}]({f}): {cap}")
+    lines += ["", "## Parameters", "", "`paper`: printed in the paper; `chosen`: nnsmc's choice (docs/design.md says why).", "",
               parameter_table(records), "", "## Metrics of every run", "",
               "Keys: see README (Metrics).  Each run's files are in `runs/<run>/`.", "", metrics_tables(records)]
     outputs.write_atomic(out / "REPORT.md", "\n".join(lines) + "\n")
@@ -239,15 +306,49 @@ def _short(v: Any) -> str:
     return _fmt(v, 3)
 
 
+VIDEO_END = 8.0  # [s] the comparison videos show the first 8 s, where the controllers differ
+
+
+def make_videos(out: Path, records: list[dict], workers: int) -> list[tuple[str, str]]:
+    """Comparison videos of the paper's scenarios, the analytic ghost, the printed design, and the poster."""
+    from .compare import compare_video
+    from .video import RunRecord, VideoSettings, write_poster
+
+    vdir = out / "videos"
+    vdir.mkdir(exist_ok=True)
+    runs = out / "runs"
+    made: list[tuple[str, str]] = []
+    panel = VideoSettings(width=480, height=360, end=VIDEO_END, workers=workers)
+    for scen in ("none", "matched", "unmatched"):
+        dirs = [runs / f"{c}-{scen}-m1.2-mujoco" for c in ("smc-sat", "iansmc", "nnsmc")]
+        compare_video(dirs, vdir / f"compare_{scen}.mp4", panel)
+        made.append((f"videos/compare_{scen}.mp4", f"SMC-sat, IANSMC and NNSMC side by side, {scen}, mass x1.2 (MuJoCo), first {VIDEO_END:g} s"))
+    compare_video([runs / "iansmc-matched-m1.2-mujoco", runs / "iansmc-matched-m1.2-analytic"], vdir / "ghost_iansmc_matched.mp4",
+                  VideoSettings(end=VIDEO_END, workers=workers), ghost=True)
+    made.append(("videos/ghost_iansmc_matched.mp4", "IANSMC, matched: the analytic run as a translucent ghost over the MuJoCo run"))
+    compare_video([runs / "smc-sat-paper-none-m1.2-mujoco"], vdir / "paper_design.mp4", VideoSettings(end=1.0, workers=workers))
+    made.append(("videos/paper_design.mp4", "The printed design: the pendulum falls"))
+    write_poster(RunRecord.from_dir(runs / "iansmc-matched-m1.2-mujoco"), out / "poster.png",
+                 times=[0.0, 0.6, 1.5, 6.0], settings=VideoSettings(width=480, height=360, samples=4))
+    made.append(("poster.png", "Poster: IANSMC in the matched scenario at t = 0, 0.6, 1.5 and 6 s (MuJoCo)"))
+    return made
+
+
 def reproduce(out: str | Path = "renders/paper", workers: int | None = None, duration: float = 20.0,
-              progress: bool = True, specs: list[RunSpec] | None = None) -> dict[str, Any]:
-    """Run the whole reproduction and write its files into ``out``."""
+              progress: bool = True, specs: list[RunSpec] | None = None, overwrite: bool = False,
+              videos: bool = True, seed: int = 0, robustness: bool = True) -> dict[str, Any]:
+    """Run the whole reproduction and write its files into ``out``.
+
+    Returns the run records (without trajectories), the claims, the elapsed time,
+    the figures, the videos and ``video_error`` (why videos are missing, or None).
+    """
+    from ..errors import RenderError
+
     t0 = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = outputs.prepare_dir(out, overwrite=overwrite)
     workers = workers or min(2, os.cpu_count() or 1)
     specs = specs or run_matrix()
-    records = run_all(specs, out, duration, workers, progress)
+    records = run_all(specs, out, duration, workers, progress, seed)
     yd = resolve().run["yd"].value
     claims = claims_mod.judge(records)
     figs = make_figures(records, out, yd)
@@ -261,11 +362,32 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     for design in ("default", "paper"):
         g = resolve(controller="smc", design=design).controller_params()
         surfaces[design] = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), nominal)
+    extra: list[str] = []
+    if robustness:
+        extra += robustness_sections(out, workers, seed, progress)
+    made: list[tuple[str, str]] = []
+    video_error = None
+    if videos:
+        try:
+            made = make_videos(out, records, workers)
+        except RenderError as exc:
+            video_error = str(exc)
     public = [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]
     outputs.write_json(out / "metrics.json", public)
     outputs.write_json(out / "claims.json", [c.as_json() for c in claims])
     outputs.write_json(out / "plant_differences.json", [{k: v for k, v in d.items() if not k.startswith("_")} for d in diffs])
     outputs.write_atomic(out / "metrics.md", "# Metrics of every run\n\n" + metrics_tables(records) + "\n")
     elapsed = time.perf_counter() - t0
-    write_report(out, records, claims, figs, diffs, surfaces, elapsed)
-    return {"records": public, "claims": [c.as_json() for c in claims], "elapsed_s": elapsed, "figures": figs}
+    write_report(out, records, claims, figs, diffs, surfaces, elapsed, made, video_error, extra)
+    return {"records": public, "claims": [c.as_json() for c in claims], "elapsed_s": elapsed, "figures": figs,
+            "videos": made, "video_error": video_error}
+
+
+def robustness_sections(out: Path, workers: int, seed: int, progress: bool) -> list[str]:
+    """The Monte Carlo robustness section (nnsmc.sweep), if that package is installed."""
+    try:
+        from ..sweep.robustness import robustness_section
+    except ImportError:
+        return []
+    text, _ = robustness_section(out, seed=seed, workers=workers, progress=progress)
+    return [text]

@@ -14,6 +14,8 @@ from ..runner import run
 from ..surface import Surface
 
 PAPER_CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc")
+BASELINES = ("lqr", "stsmc")
+ALL_CONTROLLERS = PAPER_CONTROLLERS + BASELINES
 SCENARIOS = ("none", "matched", "unmatched")
 MASS_SCALES = (0.8, 1.2)
 PLANTS = ("analytic", "mujoco")
@@ -38,7 +40,7 @@ class RunSpec:
 
 def run_matrix() -> list[RunSpec]:
     """Every run of the reproduction."""
-    specs = [RunSpec(c, p, s, ms) for c in PAPER_CONTROLLERS for s in SCENARIOS for ms in MASS_SCALES for p in PLANTS]
+    specs = [RunSpec(c, p, s, ms) for c in ALL_CONTROLLERS for s in SCENARIOS for ms in MASS_SCALES for p in PLANTS]
     # The paper's printed surface (alpha1 = 2/L², alpha2 = 1), forced past the admissibility check.
     specs += [RunSpec(c, p, "none", 1.2, design="paper") for c in PAPER_CONTROLLERS for p in PLANTS]
     # The printed switching function sign(S) for the NN controllers (claim 4).
@@ -47,7 +49,24 @@ def run_matrix() -> list[RunSpec]:
     # The printed sign of the adaptation law eq. 29.
     specs += [RunSpec("iansmc", p, "matched", 1.2, variant="printed-adaptation", sets=(("adapt_sign", "printed"),))
               for p in PLANTS]
+    # Faults (robustness table): every controller, analytic plant, matched scenario, mass x1.2.
+    specs += [RunSpec(c, "analytic", "matched", 1.2, variant=f"fault-{name}", sets=sets)
+              for name, (sets, _) in FAULTS.items() for c in ALL_CONTROLLERS]
     return specs
+
+
+# Fault presets of the robustness table: (parameters, description).  Chosen, not from the paper.
+FAULTS: dict[str, tuple[tuple[tuple[str, Any], ...], str]] = {
+    "noise": ((("noise_y", 0.001), ("noise_ydot", 0.01), ("noise_theta", 0.002), ("noise_thetadot", 0.02)),
+              "sensor noise: sigma = 1 mm, 1 cm/s, 2 mrad, 20 mrad/s"),
+    "delay": ((("delay", 0.02),), "measurement delay 20 ms"),
+    "gain-loss": ((("gain", 0.5), ("fault_time", 5.0)), "actuator loses half its gain at t = 5 s"),
+    "force-limit": ((("force_limit", 80.0),), "actuator limited to 80 N throughout"),
+    "push-cart": ((("push_force", 100.0), ("push_time", 10.0), ("push_duration", 0.1)),
+                  "push of 100 N for 0.1 s on the cart at t = 10 s"),
+    "push-bob": ((("push_force", 20.0), ("push_time", 10.0), ("push_duration", 0.05), ("push_at", "bob")),
+                 "push of 20 N for 0.05 s on the bob at t = 10 s"),
+}
 
 
 def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
@@ -82,12 +101,12 @@ def _rel_rms(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2)) / den) if den > 0 else None
 
 
-def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0) -> dict[str, Any]:
+def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0, seed: int = 0) -> dict[str, Any]:
     """Run one entry; write its files under ``out_dir/runs/<run_id>`` and return its record."""
     from ..cli.run_cmd import write_run
 
     cfg = resolve(plant=spec.plant, controller=spec.controller, scenario=spec.scenario, design=spec.design,
-                  run_values={"mass_scale": spec.mass_scale, "duration": duration}, sets=dict(spec.sets))
+                  run_values={"mass_scale": spec.mass_scale, "duration": duration, "seed": seed}, sets=dict(spec.sets))
     result = run(cfg)
     record: dict[str, Any] = {**asdict(spec), "run_id": spec.run_id, "metrics": result.metrics}
     record["sets"] = dict(spec.sets)

@@ -682,7 +682,9 @@ def write_video(job: Job, out: str | Path, *, workers: int | None = None, backen
                 for frame in frames:
                     writer.add_image(frame)
                     count += 1
-        os.replace(tmp, out)
+        from ..outputs import publish
+
+        publish(tmp, out)
     except RuntimeError as exc:  # mediapy / ffmpeg; RenderError is a RuntimeError too
         _unlink(tmp)
         if isinstance(exc, (RenderError, InputError)):
