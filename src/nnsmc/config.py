@@ -174,6 +174,7 @@ def resolve(
     run_values: dict[str, Any] | None = None,
     config_file: str | Path | None = None,
     sets: dict[str, Any] | None = None,
+    force: bool = False,
 ) -> RunConfig:
     """Resolve every parameter of one run.
 
@@ -189,6 +190,8 @@ def resolve(
         TOML file with top-level run keys and a ``[params]`` table.
     sets : dict, optional
         ``--set`` overrides by parameter name, applied last.
+    force : bool
+        Accept controller gains of the wrong sign (they must still be finite).
     """
     toml = read_toml(config_file) if config_file is not None else {}
     file_params = dict(toml.get("params", {}))
@@ -234,7 +237,8 @@ def resolve(
             known = ", ".join(sorted(owner))
             raise InputError(f"unknown parameter {name!r} ({where}) for controller {ctrl_name}; known: {known}")
         decls, store = owner[name]
-        store[name] = Value(decls[name].parse(name, raw), "user")
+        relax = force and decls is cls.PARAMS
+        store[name] = Value(decls[name].parse(name, raw, relax_sign=relax), "user")
 
     # x0 is a vector; handled apart from the scalar parameters.
     x0_value, x0_source = X0_DEFAULT, "paper"

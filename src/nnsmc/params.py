@@ -45,9 +45,13 @@ class Param:
     check: str = "finite"
     choices: tuple[str, ...] = ()
     optional: bool = False
+    gain: bool = False  # a controller gain: --force accepts the wrong sign
 
-    def parse(self, name: str, raw: Any) -> Any:
-        """Convert ``raw`` (a string from the CLI or a TOML value) and validate it."""
+    def parse(self, name: str, raw: Any, relax_sign: bool = False) -> Any:
+        """Convert ``raw`` (a string from the CLI or a TOML value) and validate it.
+
+        ``relax_sign`` (``--force``) accepts a gain of the wrong sign; it must still be finite.
+        """
         if raw is None or (isinstance(raw, str) and raw.strip().lower() in ("none", "null")):
             if self.optional:
                 return None
@@ -75,21 +79,24 @@ class Param:
             raise InputError(f"{name} = {raw!r} is not allowed: it must be {kind}") from None
         if self.kind == "int" and isinstance(raw, float) and raw != int(raw):
             raise InputError(f"{name} = {raw!r} is not allowed: it must be an integer")
-        self.validate(name, value)
+        self.validate(name, value, relax_sign)
         return value
 
-    def validate(self, name: str, value: Any) -> None:
+    def validate(self, name: str, value: Any, relax_sign: bool = False) -> None:
         if self.kind in ("str", "bool") or (value is None and self.optional):
             return
         if not math.isfinite(value):
             raise InputError(f"{name} = {value!r} is not allowed: it must be finite")
+        if relax_sign and self.kind == "float":
+            return
         rule = {
             "positive": (value > 0, "> 0"),
             "nonneg": (value >= 0, ">= 0"),
             "negative": (value < 0, "< 0"),
         }.get(self.check)
         if rule is not None and not rule[0]:
-            raise InputError(f"{name} = {value!r} is not allowed: it must be {rule[1]}")
+            raise InputError(f"{name} = {value!r} is not allowed: it must be {rule[1]}"
+                             + (" (a gain of the wrong sign needs --force)" if self.gain else ""))
 
 
 def parse_vector(name: str, raw: Any, length: int) -> tuple[float, ...]:

@@ -30,5 +30,5 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         x0=args.x0,
         run_values={"mass_scale": args.mass_scale, "duration": args.duration, "dt": args.dt, "yd": args.yd,
                     "seed": args.seed},
-        config_file=args.config, sets=parse_sets(args.set),
+        config_file=args.config, sets=parse_sets(args.set), force=getattr(args, "force", False),
     )

@@ -40,6 +40,14 @@ class Controller:
     stabilising: ClassVar[bool] = True
     signal_names: tuple[str, ...] = ()
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        # Every float parameter of a controller with a sign rule is a gain: --force may flip it.
+        from dataclasses import replace
+
+        cls.PARAMS = {k: (replace(v, gain=True) if v.kind == "float" and v.check in ("positive", "negative") else v)
+                      for k, v in cls.PARAMS.items()}
+
     def __init__(self, params: dict[str, Any], nominal: CartPoleParams, dt: float, yd: float) -> None:
         self.p = dict(params)
         self.nominal = nominal
