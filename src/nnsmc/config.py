@@ -18,7 +18,7 @@ from .controllers import controller_class
 from .errors import InputError
 from .faults import FAULT_NAMES, Faults
 from .model import CartPoleParams
-from .params import PLANT_PARAMS, RUN_PARAMS, X0_DEFAULT, Param, parse_vector
+from .params import MUJOCO_PARAMS, PLANT_PARAMS, RUN_PARAMS, UNMODELLED_NAMES, X0_DEFAULT, Param, parse_vector
 from .plants import PLANT_NAMES
 
 SCENARIO_PARAMS: dict[str, Param] = {
@@ -69,13 +69,23 @@ class RunConfig:
     nominal: dict[str, Value] = field(default_factory=dict)
     disturbance: dict[str, Value] = field(default_factory=dict)
     gains: dict[str, Value] = field(default_factory=dict)
+    # MuJoCo plant: another MJCF (``model``), unmodelled dynamics (MUJOCO_PARAMS).
+    mujoco: dict[str, Value] = field(default_factory=dict)
+    # nnsmc.plants.identify.Identification of ``model`` (None for the twin).
+    identification: Any = None
 
     # --- derived objects -------------------------------------------------------
     def nominal_params(self) -> CartPoleParams:
         return CartPoleParams(**{k: v.value for k, v in self.nominal.items()})
 
     def true_params(self) -> CartPoleParams:
-        return self.nominal_params().scaled(self.run["mass_scale"].value)
+        """The simulated plant: the nominal one (or, for ``model``, the identified one) times ``mass_scale``."""
+        base = self.identification.params if self.identification is not None else self.nominal_params()
+        return base.scaled(self.run["mass_scale"].value)
+
+    def mujoco_values(self) -> dict[str, Any]:
+        """``{name: value}`` of the MuJoCo plant's parameters (MUJOCO_PARAMS)."""
+        return {k: v.value for k, v in self.mujoco.items()}
 
     def scenario_obj(self) -> scenarios.Scenario:
         return scenarios.Scenario(name=self.scenario, **{k: v.value for k, v in self.disturbance.items()
@@ -109,12 +119,29 @@ class RunConfig:
             "run": {k: v.as_json() for k, v in self.run.items()},
             "nominal_plant": {k: v.as_json() for k, v in self.nominal.items()},
             "true_plant": {
-                "note": "nominal plant with M, m (and J) times mass_scale; controllers only know the nominal one",
+                "note": ("nominal plant with M, m (and J) times mass_scale; controllers only know the nominal one"
+                         if self.identification is None else
+                         "the identified MJCF model with M, m, J times mass_scale (--set changes only the "
+                         "nominal plant); controllers only know the nominal one"),
                 **{k: v for k, v in self.true_params().as_dict().items()},
             },
             "scenario_params": {k: v.as_json() for k, v in self.disturbance.items()},
             "controller_params": {k: v.as_json() for k, v in self.gains.items()},
+            **self._mujoco_json(),
         }
+
+    def _mujoco_json(self) -> dict[str, Any]:
+        if not self.mujoco:
+            return {}
+        out: dict[str, Any] = {"mujoco_plant": {k: v.as_json() for k, v in self.mujoco.items()}}
+        ident = self.identification
+        if ident is not None:
+            out["identified_model"] = {
+                "note": ("nominal M, m, L, g, J, l identified from the MJCF (source 'identified' unless --set); "
+                         "the nominal model ignores the joint damping reported here (docs/beyond.md)"),
+                **ident.as_dict(),
+            }
+        return out
 
 
 MAX_STEPS = 10**9  # a run longer than this is a typo, not a simulation
@@ -221,6 +248,7 @@ def resolve(
         "plant": (PLANT_PARAMS, cfg.nominal),
         "scenario": (SCENARIO_PARAMS, cfg.disturbance),
         "controller": (cls.PARAMS, cfg.gains),
+        "mujoco": (MUJOCO_PARAMS, cfg.mujoco),
     }
     for decls, store in groups.values():
         for name, decl in decls.items():
@@ -229,6 +257,11 @@ def resolve(
         cfg.disturbance[name] = Value(value, "paper")
     for name, (value, source) in cls.DESIGNS.get(design_name, {}).items():
         cfg.gains[name] = Value(value, source)
+    # A controller may change run defaults (the swing-up starts hanging, on a finite rail).
+    run_defaults = dict(getattr(cls, "RUN_DEFAULTS", {}))
+    x0_default = run_defaults.pop("x0", (X0_DEFAULT, "paper"))
+    for name, (value, source) in run_defaults.items():
+        cfg.run[name] = Value(value, source)
 
     owner = {name: (decls, store) for decls, store in groups.values() for name in decls}
 
@@ -241,7 +274,7 @@ def resolve(
         store[name] = Value(decls[name].parse(name, raw, relax_sign=relax), "user")
 
     # x0 is a vector; handled apart from the scalar parameters.
-    x0_value, x0_source = X0_DEFAULT, "paper"
+    x0_value, x0_source = x0_default
     if "x0" in toml:
         x0_value, x0_source = parse_vector("x0", toml["x0"], 4), "user"
     for name, raw in {k: toml[k] for k in RUN_PARAMS if k in toml}.items():
@@ -259,6 +292,10 @@ def resolve(
         else:
             apply(name, raw, "--set")
     cfg.run["x0"] = Value(tuple(x0_value), x0_source)
+
+    _check_mujoco_params(cfg)
+    if cfg.mujoco["model"].value is not None:
+        _identify(cfg, cls)
 
     # Cross-parameter checks, done once here where the values enter.
     nominal = cfg.nominal_params()  # validates masses, lengths
@@ -283,3 +320,36 @@ def resolve(
     cfg.scenario_obj()  # validates the disturbance and push terms
     cfg.faults_obj()
     return cfg
+
+
+def _check_mujoco_params(cfg: RunConfig) -> None:
+    """The analytic plant refuses the unmodelled dynamics; joint names need a model file."""
+    if cfg.plant != "mujoco":
+        on = [k for k in UNMODELLED_NAMES if cfg.mujoco[k].value not in (None, 0.0)]
+        if on:
+            raise InputError(f"{', '.join(on)} need the MuJoCo plant (--plant mujoco): the analytic model has no "
+                             "rail friction, hinge damping or end stops")
+    if cfg.mujoco["model"].value is None:
+        named = [k for k in ("slider", "hinge", "actuator") if cfg.mujoco[k].value is not None]
+        if named:
+            raise InputError(f"{', '.join(named)} name(s) a joint or actuator of an MJCF file: give the file with --model")
+
+
+def _identify(cfg: RunConfig, cls: Any) -> None:
+    """Identify ``model`` and make it the nominal plant (below ``--set``, TOML and flags).
+
+    The identified ``M, m, L, g, J, l`` replace every nominal value the user did
+    not give (source ``identified``), and so does the actuator's force limit for
+    a controller that declares ``u_max``; designs that depend on the nominal
+    plant are evaluated afterwards, for the identified one.
+    """
+    from .plants.identify import identify  # imports mujoco: only for a model file
+
+    mj = cfg.mujoco
+    ident = identify(mj["model"].value, mj["slider"].value, mj["hinge"].value, mj["actuator"].value)
+    cfg.identification = ident
+    for name, value in ident.params.as_dict().items():
+        if name in cfg.nominal and cfg.nominal[name].source != "user":
+            cfg.nominal[name] = Value(float(value), "identified")
+    if "u_max" in cls.PARAMS and ident.u_max is not None and cfg.gains["u_max"].source != "user":
+        cfg.gains["u_max"] = Value(float(ident.u_max), "identified")

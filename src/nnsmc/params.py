@@ -138,3 +138,24 @@ RUN_PARAMS: dict[str, Param] = {
     "seed": Param(0, "chosen", "seed of the run's only random generator (sensor noise)", kind="int", check="nonneg"),
 }
 X0_DEFAULT = (0.0, 0.0, 0.1, 0.0)  # paper, section 6
+
+# --- the MuJoCo plant: another cart-pole MJCF, and dynamics the analytic model lacks -------
+# All off (none) by default; the analytic plant refuses every one of them except ``model``,
+# whose identified parameters it can simulate (docs/beyond.md).
+UNMODELLED_NAMES = ("rail_friction", "hinge_damping", "end_stops")
+MUJOCO_PARAMS: dict[str, Param] = {
+    "model": Param(None, "chosen", "MJCF file of any cart-pole (one slide joint, one hinge, a motor on the slider): "
+                   "identified, it gives the nominal plant and is the MuJoCo plant; none = the twin models/cartpole.xml",
+                   kind="str", optional=True),
+    "slider": Param(None, "chosen", "name of the slide joint of model; none = its only slide joint", kind="str", optional=True),
+    "hinge": Param(None, "chosen", "name of the hinge of model; none = its only hinge", kind="str", optional=True),
+    "actuator": Param(None, "chosen", "name of the motor on the slider of model; none = the only one", kind="str", optional=True),
+    "rail_friction": Param(None, "chosen", "Coulomb friction of the rail [N]: frictionloss of the slide joint (MuJoCo "
+                           "plant only); none = the model's own (0 in the twin)", check="nonneg", optional=True),
+    "hinge_damping": Param(None, "chosen", "viscous damping of the hinge [N m s/rad] (MuJoCo plant only); none = the "
+                           "model's own (0 in the twin)", check="nonneg", optional=True),
+    "end_stops": Param(None, "chosen", "end stops the cart hits through MuJoCo contacts: its centre reaches "
+                       "|y| = end_stops [m] when its face touches a stop (MuJoCo plant only); none = no stops",
+                       check="positive", optional=True),
+}
+

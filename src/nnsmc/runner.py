@@ -66,7 +66,7 @@ def make_plant(cfg: RunConfig, integrator: str = "rk4") -> Plant:
     if cfg.plant == "mujoco":
         from .plants.mujoco_plant import MujocoPlant  # imports mujoco only when needed
 
-        return MujocoPlant(cfg.true_params(), cfg.scenario_obj(), dt, yd=cfg.run["yd"].value, integrator=integrator)
+        return MujocoPlant.from_config(cfg, integrator)  # the twin or --model, unmodelled dynamics
     return AnalyticPlant(cfg.true_params(), cfg.scenario_obj(), dt, integrator=integrator)
 
 
@@ -208,4 +208,10 @@ def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:
         rng=np.random.default_rng(cfg.run["seed"].value),
     )
     result.config = cfg
+    # What only the plant or the controller knows (MuJoCo contacts, actuator saturation,
+    # a swing-up's hand-over) is added to the finished run by their ``annotate(result)``.
+    for part in (plant, controller):
+        annotate = getattr(part, "annotate", None)
+        if annotate is not None:
+            annotate(result)
     return result

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..config import RunConfig, parse_sets, resolve
+from ..errors import InputError
 from ..plants import PLANT_NAMES
 from ..scenarios import PRESETS
 
@@ -22,13 +23,27 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=str, default=None, help="seed of the run's random generator (default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override any parameter by name (applied last)")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="TOML file with run keys and a [params] table")
+    p.add_argument("--rail", type=str, default=None, metavar="HALF_LENGTH",
+                   help="rail half-length [m]: |y| > rail fails the run (default none; swingup: 3)")
+    p.add_argument("--catch", default=None, metavar="NAME",
+                   help="swingup only: the stabilising controller that takes over near upright (default lqr)")
+    mj = p.add_argument_group("another cart-pole MJCF (MuJoCo plant; identified, it also gives the nominal plant)")
+    mj.add_argument("--model", default=None, metavar="FILE.xml",
+                    help="any cart-pole MJCF: one slide joint, one hinge, a motor on the slider")
+    mj.add_argument("--slider", default=None, metavar="NAME", help="the slide joint of --model (default: its only one)")
+    mj.add_argument("--hinge", default=None, metavar="NAME", help="the hinge of --model (default: its only one)")
+    mj.add_argument("--actuator", default=None, metavar="NAME", help="the motor of --model (default: the only one on the slider)")
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
+    catch = getattr(args, "catch", None)
+    if catch is not None and args.controller not in (None, "swingup"):
+        raise InputError(f"--catch {catch} is for --controller swingup, not {args.controller}")
+    flags = {name: getattr(args, name, None) for name in ("rail", "catch", "model", "slider", "hinge", "actuator")}
     return resolve(
         plant=args.plant, controller=args.controller, scenario=args.scenario, design=args.design,
         x0=args.x0,
         run_values={"mass_scale": args.mass_scale, "duration": args.duration, "dt": args.dt, "yd": args.yd,
-                    "seed": args.seed},
+                    "seed": args.seed, **flags},
         config_file=args.config, sets=parse_sets(args.set), force=getattr(args, "force", False),
     )

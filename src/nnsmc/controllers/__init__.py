@@ -10,9 +10,10 @@ from .lqr import LQR
 from .nnsmc_ctrl import NNSMC
 from .smc import HierarchicalSMC, SaturatedSMC
 from .stsmc import SuperTwistingSMC
+from .swingup import SwingUp
 
 REGISTRY: dict[str, type[Controller]] = {
-    cls.name: cls for cls in (NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC, LQR, SuperTwistingSMC)
+    cls.name: cls for cls in (NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC, LQR, SuperTwistingSMC, SwingUp)
 }
 
 

@@ -1,4 +1,4 @@
-"""The MuJoCo plant: ``models/cartpole.xml`` stepped by MuJoCo.
+"""The MuJoCo plant: ``models/cartpole.xml`` (or any cart-pole MJCF) stepped by MuJoCo.
 
 The controller reads ``qpos``/``qvel`` and writes ``ctrl``; the scenario's
 accelerations enter through MuJoCo's passive-force callback as generalised
@@ -6,12 +6,32 @@ forces ``M(q) a``, so that ``qacc`` gains exactly ``a`` at every RK4 stage,
 as in the analytic model.  MuJoCo's callbacks are process-wide: only one
 perturbed MuJoCo plant can be stepped at a time in a process (a second one
 raises instead of silently sharing the callback).
+
+Another cart-pole MJCF (``model_file``) is identified
+(:mod:`nnsmc.plants.identify`) and stepped as it is, in nnsmc's convention:
+``x = (q_s, v_s, sign (q_h - q_up), sign v_h)`` with the slider's and hinge's
+qpos/qvel addresses, the hinge sign and the upright offset, and
+``ctrl = u / (gear · gain)`` clipped to the ``ctrlrange`` (the steps where the
+requested force exceeded the actuator's limit are counted and reported).  The
+scenario's accelerations and pushes are mapped back to those dofs with the
+same sign.  The run's ``dt`` and integrator replace the file's; ``mass_scale``
+multiplies every moving body's mass and inertia and the joints' armature.
+
+Unmodelled dynamics (all off by default; the analytic model has none of them):
+``rail_friction`` (``frictionloss`` of the slider, Coulomb friction [N]),
+``hinge_damping`` (viscous, [N m s/rad]) and ``end_stops``: two box geoms at
+the ends of the rail that touch the cart through explicit contact pairs
+(``condim`` 1, frictionless), the only contacts the twin then has.  A plant with
+end stops records the number of cart-stop contacts and their summed normal
+force after every step (:meth:`MujocoPlant.annotate` adds them to the
+trajectory as ``n_contacts`` and ``contact_force``).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any, Sequence
 
 import mujoco
 import numpy as np
@@ -46,18 +66,130 @@ def load_spec(path: str | Path | None = None) -> mujoco.MjSpec:
 
 
 INTEGRATORS = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER}
+STOP_NAMES = ("nnsmc_stop_pos", "nnsmc_stop_neg")
+STOP_HALF_WIDTH = 0.05  # [m] half-thickness of an end-stop box along the rail
+STOP_RGBA = (0.75, 0.25, 0.20, 1.0)
+
+
+def _check_dt(dt: float) -> None:
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"dt = {dt!r} is not allowed: it must be a finite number > 0")
+
+
+def _check_unmodelled(rail_friction: float | None, hinge_damping: float | None, end_stops: float | None) -> None:
+    for name, value, positive in (("rail_friction", rail_friction, False), ("hinge_damping", hinge_damping, False),
+                                  ("end_stops", end_stops, True)):
+        if value is None:
+            continue
+        ok = isinstance(value, (int, float)) and math.isfinite(value) and (value > 0 if positive else value >= 0)
+        if not ok:
+            raise InputError(f"{name} = {value!r} is not allowed: it must be a finite number {'> 0' if positive else '>= 0'}")
+
+
+def _compile(spec: mujoco.MjSpec, what: str) -> mujoco.MjModel:
+    # MjSpec.compile() fails ("Python exception raised") while a Python passive
+    # callback is installed, e.g. by a perturbed plant that is being stepped;
+    # lift it for the compilation only (single-threaded: nothing steps meanwhile).
+    active = mujoco.get_mjcb_passive()
+    if active is not None:
+        mujoco.set_mjcb_passive(None)
+    try:
+        return spec.compile()
+    except Exception as exc:
+        raise ModelError(f"cannot compile {what}: {str(exc).strip().splitlines()[0]}") from None
+    finally:
+        if active is not None:
+            mujoco.set_mjcb_passive(active)
+
+
+def _spec_joint(spec: mujoco.MjSpec, name: str | None, jtype: mujoco.mjtJoint, what: str) -> Any:
+    """The joint of ``spec`` called ``name`` (or its only joint of type ``jtype``)."""
+    found = [j for j in spec.joints if j.type == jtype and (name is None or j.name == name)]
+    if len(found) != 1:
+        label = f"named {name!r}" if name is not None else "in the model"
+        raise ModelError(f"expected exactly one {what} joint {label}, found {len(found)}")
+    return found[0]
+
+
+def _cart_geoms(spec: mujoco.MjSpec, slider: Any, hinge: Any) -> list[Any]:
+    """Geoms that move with the slider but not with the hinge (named, so that pairs can refer to them)."""
+    pole = {id(g) for g in hinge.parent.find_all(mujoco.mjtObj.mjOBJ_GEOM)}
+    geoms = [g for g in slider.parent.find_all(mujoco.mjtObj.mjOBJ_GEOM) if id(g) not in pole]
+    for i, g in enumerate(geoms):
+        if not g.name:
+            g.name = f"nnsmc_cart_geom_{i}"
+    if not geoms:
+        raise ModelError("end_stops: the cart (the slider's body) has no geom that could touch a stop")
+    return geoms
+
+
+def _apply_unmodelled(spec: mujoco.MjSpec, slider_name: str | None, hinge_name: str | None,
+                      rail_friction: float | None, hinge_damping: float | None, end_stops: float | None,
+                      what: str) -> None:
+    """Write rail friction, hinge damping and end stops into ``spec`` (each only when not ``None``)."""
+    _check_unmodelled(rail_friction, hinge_damping, end_stops)
+    slider = _spec_joint(spec, slider_name, mujoco.mjtJoint.mjJNT_SLIDE, "slide")
+    hinge = _spec_joint(spec, hinge_name, mujoco.mjtJoint.mjJNT_HINGE, "hinge")
+    if rail_friction is not None:
+        slider.frictionloss = float(rail_friction)
+    if hinge_damping is not None:
+        damping = list(hinge.damping)  # MuJoCo 4: [linear, polynomial terms]; the linear one is replaced
+        damping[0] = float(hinge_damping)
+        hinge.damping = damping
+    if end_stops is None:
+        return
+    geoms = _cart_geoms(spec, slider, hinge)
+    # Measure the cart along the slider axis on a compiled copy at qpos0.
+    model = _compile(spec, what)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, slider.name) if slider.name else None
+    if jid is None or jid < 0:
+        jid = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE][0]
+    axis = np.array(data.xaxis[jid], dtype=float)
+    axis /= np.linalg.norm(axis)
+    hid = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+           and (not hinge.name or model.joint(j).name == hinge.name)][0]
+    side = np.array(data.xaxis[hid], dtype=float)
+    side -= (side @ axis) * axis
+    side /= np.linalg.norm(side)
+    third = np.cross(axis, side)
+    frame = np.stack([axis, side, third], axis=1)  # columns: the stop box's x, y, z in the world
+    q0 = float(model.qpos0[model.jnt_qposadr[jid]])
+    lo, hi = math.inf, -math.inf
+    centre = np.zeros(3)
+    half_t = np.zeros(2)
+    for g in geoms:
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g.name)
+        R = np.array(data.geom_xmat[gid]).reshape(3, 3)
+        c = np.array(data.geom_xpos[gid]) + R @ model.geom_aabb[gid, :3]
+        h = np.abs(frame.T @ R) @ model.geom_aabb[gid, 3:]  # half extents along (axis, side, third)
+        lo, hi = min(lo, c @ axis - h[0] - q0), max(hi, c @ axis + h[0] - q0)
+        centre += c - (c @ axis) * axis
+        half_t = np.maximum(half_t, h[1:])
+    centre /= len(geoms)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, frame.ravel())
+    size = [STOP_HALF_WIDTH, float(half_t[0]) + 0.03, float(half_t[1]) + 0.03]
+    for name, along in ((STOP_NAMES[0], end_stops + hi + STOP_HALF_WIDTH), (STOP_NAMES[1], -end_stops + lo - STOP_HALF_WIDTH)):
+        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=list(centre + along * axis),
+                                quat=list(quat), contype=0, conaffinity=0, rgba=list(STOP_RGBA), mass=0.0)
+        for g in geoms:
+            spec.add_pair(geomname1=g.name, geomname2=name, condim=1)
+    spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 
 
 def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path: str | Path | None = None,
-                integrator: str = "rk4") -> mujoco.MjModel:
-    """Compile the twin with the given physical parameters.
+                integrator: str = "rk4", *, rail_friction: float | None = None, hinge_damping: float | None = None,
+                end_stops: float | None = None) -> mujoco.MjModel:
+    """Compile the twin with the given physical parameters (and optional unmodelled dynamics).
 
     The parameters are written into the :class:`mujoco.MjSpec` and the model is
     recompiled: writing ``model.body_mass`` alone can be silently ignored by
-    derived quantities (STYLE.md).
+    derived quantities (STYLE.md).  ``rail_friction`` [N], ``hinge_damping``
+    [N m s/rad] and ``end_stops`` [m] are off (``None``) by default.
     """
-    if not (math.isfinite(dt) and dt > 0):
-        raise InputError(f"dt = {dt!r} is not allowed: it must be a finite number > 0")
+    _check_dt(dt)
     spec = load_spec(path)
     try:
         cart, pole = spec.body("cart"), spec.body("pole")
@@ -82,19 +214,48 @@ def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path
         site = spec.site(name)
         if site is not None:
             site.pos = [yd, site.pos[1], site.pos[2]]
-    # MjSpec.compile() fails ("Python exception raised") while a Python passive
-    # callback is installed, e.g. by a perturbed plant that is being stepped;
-    # lift it for the compilation only (single-threaded: nothing steps meanwhile).
-    active = mujoco.get_mjcb_passive()
-    if active is not None:
-        mujoco.set_mjcb_passive(None)
-    try:
-        return spec.compile()
-    except Exception as exc:
-        raise ModelError(f"cannot compile the MJCF twin: {str(exc).strip().splitlines()[0]}") from None
-    finally:
-        if active is not None:
-            mujoco.set_mjcb_passive(active)
+    if rail_friction is not None or hinge_damping is not None or end_stops is not None:
+        _apply_unmodelled(spec, "slider", "hinge", rail_friction, hinge_damping, end_stops, "the MJCF twin")
+    return _compile(spec, "the MJCF twin")
+
+
+def build_foreign_model(path: str | Path, dt: float = 0.001, integrator: str = "rk4", mass_scale: float = 1.0, *,
+                        slider: str | None = None, hinge: str | None = None, actuator: str | None = None,
+                        rail_friction: float | None = None, hinge_damping: float | None = None,
+                        end_stops: float | None = None) -> tuple[mujoco.MjModel, Any]:
+    """Compile any cart-pole MJCF for the MuJoCo plant and identify it.
+
+    The file's time step and integrator are replaced by ``dt`` and
+    ``integrator``; ``mass_scale`` multiplies every body's mass and inertia and
+    the armature of both joints (then ``mj_setConst`` recomputes the derived
+    constants), so that the compiled model is the identified plant times
+    ``mass_scale`` exactly.  Unmodelled dynamics as in :func:`build_model`.
+
+    Returns
+    -------
+    model : mujoco.MjModel
+    identification : nnsmc.plants.identify.Identification
+        Of the compiled model (mass error included): addresses, sign, upright, actuator.
+    """
+    from .identify import identify_model
+
+    _check_dt(dt)
+    if integrator not in INTEGRATORS:
+        raise InputError(f"unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}")
+    if not (isinstance(mass_scale, (int, float)) and math.isfinite(mass_scale) and mass_scale > 0):
+        raise InputError(f"mass_scale = {mass_scale!r} is not allowed: it must be a finite number > 0")
+    spec = load_spec(path)
+    spec.option.timestep = dt
+    spec.option.integrator = INTEGRATORS[integrator]
+    if rail_friction is not None or hinge_damping is not None or end_stops is not None:
+        _apply_unmodelled(spec, slider, hinge, rail_friction, hinge_damping, end_stops, f"MJCF {path}")
+    model = _compile(spec, f"MJCF {path}")
+    if mass_scale != 1.0:
+        model.body_mass[1:] *= mass_scale
+        model.body_inertia[1:] *= mass_scale
+        model.dof_armature[:] *= mass_scale
+        mujoco.mj_setConst(model, mujoco.MjData(model))  # derived constants (subtree masses, invweight0)
+    return model, identify_model(model, slider, hinge, actuator)
 
 
 def full_mass_matrix(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -117,16 +278,37 @@ class MujocoPlant:
         MuJoCo time step [s].
     yd : float
         Target position, only moves the visual marker.
+    path : path, optional
+        Another copy of the twin to edit (its bodies and geoms named as in models/cartpole.xml).
+    integrator : {"rk4", "euler"}
+    model_file : path, optional
+        Any cart-pole MJCF, stepped as it is (identified; ``params`` should then be
+        its identified parameters times ``mass_scale``, used for the push lever only).
+    slider, hinge, actuator : str, optional
+        Names in ``model_file``; found automatically when unique.
+    mass_scale : float
+        Applied to ``model_file`` (the twin takes the scaled ``params`` instead).
+    rail_friction, hinge_damping, end_stops : float, optional
+        Unmodelled dynamics (module docstring); ``None`` = off / the model's own.
     """
 
     name = "mujoco"
 
     def __init__(self, params: CartPoleParams, scenario: Scenario, dt: float, yd: float = 2.0,
-                 path: str | Path | None = None, integrator: str = "rk4") -> None:
+                 path: str | Path | None = None, integrator: str = "rk4", *, model_file: str | Path | None = None,
+                 slider: str | None = None, hinge: str | None = None, actuator: str | None = None,
+                 mass_scale: float = 1.0, rail_friction: float | None = None, hinge_damping: float | None = None,
+                 end_stops: float | None = None) -> None:
         self.params = params
         self.scenario = scenario
         self.dt = float(dt)
-        self.model = build_model(params, dt, yd, path, integrator)
+        unmodelled = dict(rail_friction=rail_friction, hinge_damping=hinge_damping, end_stops=end_stops)
+        self.identification = None
+        if model_file is not None:
+            self.model, self.identification = build_foreign_model(
+                model_file, dt, integrator, mass_scale, slider=slider, hinge=hinge, actuator=actuator, **unmodelled)
+        else:
+            self.model = build_model(params, dt, yd, path, integrator, **unmodelled)
         self.data = mujoco.MjData(self.model)
         self._qpos = self.data.qpos
         self._qvel = self.data.qvel
@@ -145,8 +327,66 @@ class MujocoPlant:
         self._last_time = 0.0
         self._k = 0
         self._fault: str | None = None
-        self._accel_buf = np.zeros(2)
-        self._force_buf = np.zeros(2)
+        self._accel_buf = np.zeros(self.model.nv)
+        self._force_buf = np.zeros(self.model.nv)
+        self._setup_mapping()
+        self._stops = frozenset(i for i in (mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in STOP_NAMES)
+                                if i >= 0)
+        self._contact_log: list[tuple[int, float]] = []
+        self._wrench = np.zeros(6)
+        if self._stops:
+            self.step = self._step_with_contacts  # type: ignore[method-assign]
+
+    @classmethod
+    def from_config(cls, cfg: Any, integrator: str = "rk4") -> "MujocoPlant":
+        """The MuJoCo plant of a resolved :class:`nnsmc.config.RunConfig` (twin or ``model``)."""
+        mj = cfg.mujoco_values() if hasattr(cfg, "mujoco_values") else {}
+        kw: dict[str, Any] = {k: mj.get(k) for k in ("rail_friction", "hinge_damping", "end_stops")}
+        if mj.get("model") is not None:
+            kw.update(model_file=mj["model"], slider=mj.get("slider"), hinge=mj.get("hinge"),
+                      actuator=mj.get("actuator"), mass_scale=cfg.run["mass_scale"].value)
+        return cls(cfg.true_params(), cfg.scenario_obj(), cfg.run["dt"].value, yd=cfg.run["yd"].value,
+                   integrator=integrator, **kw)
+
+    # --- qpos/qvel <-> x, force -> ctrl -----------------------------------------------
+    def _setup_mapping(self) -> None:
+        ident = self.identification
+        if ident is None:  # the twin: qpos = (y, theta), ctrl = u
+            self._sq, self._hq, self._sd, self._hd, self._act = 0, 1, 0, 1, 0
+            self._sign, self._up, self._gain = 1.0, 0.0, 1.0
+            self._ctrl_lo, self._ctrl_hi, self.u_limit = -math.inf, math.inf, None
+        else:
+            self._sq, self._hq = ident.slider_qpos, ident.hinge_qpos
+            self._sd, self._hd, self._act = ident.slider_dof, ident.hinge_dof, ident.actuator_id
+            self._sign, self._up, self._gain = float(ident.hinge_sign), ident.upright_qpos, ident.force_per_ctrl
+            lo, hi = ident.ctrlrange if ident.ctrlrange is not None else (-math.inf, math.inf)
+            self._ctrl_lo, self._ctrl_hi, self.u_limit = lo, hi, ident.u_max
+        self._saturated = 0
+        self._steps = 0
+        identity = (self._sq, self._hq, self._sd, self._hd, self._act, self._sign, self._up, self._gain) == \
+            (0, 1, 0, 1, 0, 1.0, 0.0, 1.0)
+        if not identity or self.u_limit is not None:
+            self.state = self._state_mapped  # type: ignore[method-assign]
+            self._apply = self._apply_mapped
+        else:
+            self._apply = None
+
+    def to_mujoco(self, x: Sequence[float]) -> tuple[float, float, float, float]:
+        """``(q_slider, q_hinge, v_slider, v_hinge)`` for the state ``x`` in nnsmc's convention."""
+        s = self._sign
+        return (float(x[0]), self._up + s * float(x[2]), float(x[1]), s * float(x[3]))
+
+    def _state_mapped(self) -> State:
+        q, v, s = self._q_mv, self._v_mv, self._sign
+        return (q[self._sq], v[self._sd], s * (q[self._hq] - self._up), s * v[self._hd])
+
+    def _apply_mapped(self, u: float) -> None:
+        a = u / self._gain
+        lim = self.u_limit
+        if lim is not None and abs(u) > lim:
+            self._saturated += 1
+        a = self._ctrl_hi if a > self._ctrl_hi else self._ctrl_lo if a < self._ctrl_lo else a
+        self._u_mv[self._act] = a
 
     # --- disturbance injection -------------------------------------------------
     def _stage_time(self, data: mujoco.MjData) -> float:
@@ -154,22 +394,30 @@ class MujocoPlant:
 
         MuJoCo accumulates ``time += dt``; after 10 000 steps of 1 ms that is off by
         ulps from ``k dt``, enough to move a push's start or end by a whole stage.
-        The stage (offset 0, dt/2 or dt) is read off MuJoCo's time and added to ``k dt``.
+        The stage (offset 0, dt/2 or dt) is read off MuJoCo's time and added to ``k dt``;
+        a time that is no stage of the current step (set by hand before ``mj_forward``)
+        is taken as it is.
         """
         tk = self._k * self.dt
         off = data.time - self._last_time
+        if not -0.25 * self.dt < off < 1.25 * self.dt:  # time set from outside (mj_forward at any state)
+            return data.time
         return tk if off < 0.25 * self.dt else tk + 0.5 * self.dt if off < 0.75 * self.dt else tk + self.dt
 
     def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        # In nnsmc's coordinates theta = s (q_h - q_up): an acceleration a_theta is s a_theta
+        # on the hinge dof, and a generalised force Q_theta is s Q_theta there.
         t, q, v = self._stage_time(data), data.qpos, data.qvel
-        a_y, a_th = self.scenario.accel(t, q[0], v[0], q[1], v[1])
-        self._accel_buf[0] = a_y
-        self._accel_buf[1] = a_th
+        s, sd, hd = self._sign, self._sd, self._hd
+        th = s * (q[self._hq] - self._up)
+        a_y, a_th = self.scenario.accel(t, q[self._sq], v[sd], th, s * v[hd])
+        self._accel_buf[sd] = a_y
+        self._accel_buf[hd] = s * a_th
         mujoco.mj_mulM(model, data, self._force_buf, self._accel_buf)
         if self._pushes:
-            qy, qth = self.scenario.push(t, q[1], self.params.L)
-            self._force_buf[0] += qy
-            self._force_buf[1] += qth
+            qy, qth = self.scenario.push(t, th, self.params.L)
+            self._force_buf[sd] += qy
+            self._force_buf[hd] += s * qth
         data.qfrc_passive[:] += self._force_buf
 
     def _on_warning(self, message: str) -> None:
@@ -214,17 +462,27 @@ class MujocoPlant:
     # --- Plant protocol --------------------------------------------------------
     def reset(self, x0: State) -> None:
         mujoco.mj_resetData(self.model, self.data)
-        self._qpos[0], self._qpos[1] = x0[0], x0[2]
-        self._qvel[0], self._qvel[1] = x0[1], x0[3]
+        qs, qh, vs, vh = self.to_mujoco(x0)
+        self._qpos[self._sq], self._qpos[self._hq] = qs, qh
+        self._qvel[self._sd], self._qvel[self._hd] = vs, vh
         self._warning_log.clear()
         self._install()
         mujoco.mj_forward(self.model, self.data)
         self._last_time = self.data.time
         self._k = 0
+        self._saturated = 0
+        self._steps = 0
+        self._contact_log = []
+        if self._stops:
+            self._record_contacts()
         self._fault = self._warning_text() if self._warning_log else None
 
     def step(self, u: float) -> None:
-        self._u_mv[0] = u
+        if self._apply is None:
+            self._u_mv[0] = u
+        else:
+            self._apply(u)
+            self._steps += 1
         data = self.data
         mujoco.mj_step(self.model, data)
         # MuJoCo resets a bad state (time back to 0) or zeroes a bad ctrl and only
@@ -235,9 +493,52 @@ class MujocoPlant:
         self._last_time = t
         self._k += 1
 
+    def _step_with_contacts(self, u: float) -> None:
+        MujocoPlant.step(self, u)
+        self._record_contacts()
+
+    def _record_contacts(self) -> None:
+        """Cart-stop contacts MuJoCo holds after the last step (its last RK4 stage) or ``mj_forward``."""
+        data, n, force = self.data, 0, 0.0
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if c.geom1 in self._stops or c.geom2 in self._stops:
+                n += 1
+                mujoco.mj_contactForce(self.model, data, i, self._wrench)
+                force += float(self._wrench[0])
+        self._contact_log.append((n, force))
+
     def state(self) -> State:
         q, v = self._q_mv, self._v_mv
         return (q[0], v[0], q[1], v[1])
+
+    def annotate(self, result: Any) -> None:
+        """Add what only this plant knows to a finished run (called by :func:`nnsmc.runner.run`).
+
+        * end stops: columns ``n_contacts`` and ``contact_force`` [N] (row k: the
+          contacts after the step that ended at t_k, row 0: at the initial state;
+          NaN where the run recorded no state), and the metrics
+          ``end_stop_contact_time`` (first row with a contact, or None) and
+          ``contact_force_max``;
+        * an actuator with a force limit: ``actuator_saturated_steps`` and
+          ``actuator_saturated_fraction`` (steps whose requested force exceeded the
+          limit and was clipped) and ``actuator_u_max``.
+        """
+        if self._stops:
+            rows = len(result.data)
+            log = np.full((rows, 2), np.nan)
+            got = np.array(self._contact_log[:rows], dtype=float).reshape(-1, 2)
+            log[:len(got)] = got
+            log[~np.isfinite(result.data[:, 1]), :] = np.nan
+            result.columns = tuple(result.columns) + ("n_contacts", "contact_force")
+            result.data = np.hstack([result.data, log])
+            hit = np.nonzero(np.nan_to_num(log[:, 0]) > 0)[0]
+            result.metrics["end_stop_contact_time"] = float(result.data[hit[0], 0]) if hit.size else None
+            result.metrics["contact_force_max"] = float(np.nanmax(log[:, 1])) if np.isfinite(log[:, 1]).any() else None
+        if self.u_limit is not None:
+            result.metrics["actuator_u_max"] = self.u_limit
+            result.metrics["actuator_saturated_steps"] = self._saturated
+            result.metrics["actuator_saturated_fraction"] = self._saturated / self._steps if self._steps else 0.0
 
     def fault(self) -> str | None:
         return self._fault

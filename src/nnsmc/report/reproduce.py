@@ -363,8 +363,18 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
         g = resolve(controller="smc", design=design).controller_params()
         surfaces[design] = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), nominal)
     extra: list[str] = []
+    section_videos: list[tuple[str, str]] = []
     if robustness:
         extra += robustness_sections(out, workers, seed, progress)
+        # Beyond the paper: swing-up (figure and video), unmodelled dynamics of the MuJoCo plant.
+        from .friction import friction_section
+        from .swingup import swingup_section
+
+        for section in (swingup_section, friction_section):
+            text, files = section(out, workers)
+            extra.append(text)
+            figs.extend((f, c) for f, c in files if f.endswith(".png"))
+            section_videos.extend((f, c) for f, c in files if f.endswith(".mp4"))
     made: list[tuple[str, str]] = []
     video_error = None
     if videos:
@@ -378,9 +388,9 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     outputs.write_json(out / "plant_differences.json", [{k: v for k, v in d.items() if not k.startswith("_")} for d in diffs])
     outputs.write_atomic(out / "metrics.md", "# Metrics of every run\n\n" + metrics_tables(records) + "\n")
     elapsed = time.perf_counter() - t0
-    write_report(out, records, claims, figs, diffs, surfaces, elapsed, made, video_error, extra)
+    write_report(out, records, claims, figs, diffs, surfaces, elapsed, made + section_videos, video_error, extra)
     return {"records": public, "claims": [c.as_json() for c in claims], "elapsed_s": elapsed, "figures": figs,
-            "videos": made, "video_error": video_error}
+            "videos": made + section_videos, "video_error": video_error}
 
 
 def robustness_sections(out: Path, workers: int, seed: int, progress: bool) -> list[str]:

@@ -190,6 +190,8 @@ class Panel:
     t_end: float
     note: str = ""  # shown once the run has ended (e.g. why it diverged)
     ghost: "Panel | None" = None
+    end_stops: float | None = None  # the run's MuJoCo end stops [m] (drawn, with their contacts)
+    contact: np.ndarray | None = None  # (n_frames,) recorded end-stop contact force [N], if any
 
 
 @dataclass
@@ -238,6 +240,23 @@ def sample(record: RunRecord, times: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return states, u, ended
 
 
+def _end_stops(record: RunRecord) -> float | None:
+    """The run's end stops (``config.json``: ``mujoco_plant.end_stops``), or None."""
+    entry = record.config.get("mujoco_plant", {}).get("end_stops")
+    value = entry.get("value") if isinstance(entry, dict) else None
+    return float(value) if value is not None and record.plant == "mujoco" else None
+
+
+def sample_column(record: RunRecord, times: np.ndarray, name: str) -> np.ndarray | None:
+    """Column ``name`` of ``record`` at ``times`` (as :func:`sample`), or None if the run has none."""
+    if name not in record.columns:
+        return None
+    n = record.finite_rows()
+    t = record.data[:n, 0]
+    k = np.clip(np.searchsorted(t, times + 1e-6 * record.dt, side="right") - 1, 0, max(n - 1, 0))
+    return record.data[k, record.columns.index(name)].copy()
+
+
 def _note(record: RunRecord) -> str:
     m = record.metrics or {}
     if m.get("diverged"):
@@ -251,7 +270,7 @@ def make_panel(record: RunRecord, times: np.ndarray, title: str | None = None,
     ghost_panel = make_panel(ghost, times, title=ghost.plant) if ghost is not None else None
     return Panel(params=asdict(record.params()), dt=record.dt, yd=record.yd, states=states, u=u,
                  ended=ended, title=title or record.title(), t_end=record.t_end, note=_note(record),
-                 ghost=ghost_panel)
+                 ghost=ghost_panel, end_stops=_end_stops(record), contact=sample_column(record, times, "contact_force"))
 
 
 def force_reference(records: Sequence[RunRecord], start: float, end: float) -> float:
@@ -373,6 +392,8 @@ def caption_lines(panel: Panel, i: int, t: float) -> tuple[list[str], bool]:
     if panel.ghost is not None:
         g = panel.ghost
         lines.append(f"ghost ({g.title}): y = {_fmt(g.states[i, 0], '+.3f')} m, θ = {_fmt(g.states[i, 2], '+.3f')} rad")
+    if panel.contact is not None and math.isfinite(panel.contact[i]) and panel.contact[i] > 0:
+        lines.append(f"end stop hit: contact force {panel.contact[i]:.0f} N")
     ended = bool(panel.ended[i])
     if ended:
         lines.append(panel.note)
@@ -398,7 +419,7 @@ class FrameRenderer:
         self._renderer = None
         self._views = []
         for panel in job.panels:
-            model = build_model(CartPoleParams(**panel.params), panel.dt, panel.yd)
+            model = build_model(CartPoleParams(**panel.params), panel.dt, panel.yd, end_stops=panel.end_stops)
             view = {"model": model, "data": mujoco.MjData(model), "camera": self._camera(model, job.camera, panel),
                     "site": mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "force_origin"),
                     "cart_half": float(model.geom("cart").size[0])}  # the arrow's tip touches the cart
@@ -407,6 +428,8 @@ class FrameRenderer:
                 view["ghost"] = (gm, mujoco.MjData(gm))
             self._views.append(view)
         self._option = mujoco.MjvOption()
+        if any(p.end_stops is not None for p in job.panels):  # the cart-stop contacts, from mj_forward
+            self._option.flags[mujoco.mjtVisFlag.mjVIS_CONTACTPOINT] = 1
         self._ghost_option = mujoco.MjvOption()
         self._ghost_option.sitegroup[:] = 0  # the ghost shows bodies, not sites
         self._pert = mujoco.MjvPerturb()
