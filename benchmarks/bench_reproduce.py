@@ -1,0 +1,62 @@
+"""Wall time of ``nnsmc reproduce`` on this machine (issue target: under 3 minutes on 2 cores).
+
+Measured side by side in one run: the full reproduction (runs, figures, Monte Carlo,
+swing-up and friction sections, videos) and the bare run matrix with figures only
+(``--no-video --no-robustness``), so the cost of the extra sections is their difference.
+
+    python benchmarks/bench_reproduce.py [--write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MARK = ("<!-- bench_reproduce:start -->", "<!-- bench_reproduce:end -->")
+
+
+def timed(args: list[str]) -> float:
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "nnsmc", "reproduce", "--no-progress", "--out", str(Path(d) / "r"), *args],
+                       check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
+    a = ap.parse_args()
+    load0 = os.getloadavg()[0]
+    bare = timed(["--no-video", "--no-robustness"])
+    full = timed([])
+    load1 = os.getloadavg()[0]
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
+    text = "\n".join([
+        MARK[0], "## Reproduction (`benchmarks/bench_reproduce.py`)", "",
+        f"{time.strftime('%Y-%m-%d')}, {cpu}, {os.cpu_count()} cores, 1-minute load {load0:.2f} before, {load1:.2f} after.", "",
+        "| command | wall [s] | goal |", "|---|---:|---|",
+        f"| `nnsmc reproduce --no-video --no-robustness` (the 126 runs, figures, claims, report) | {bare:.1f} | |",
+        f"| `nnsmc reproduce` (plus Monte Carlo, swing-up, friction sections and all videos) | {full:.1f} | < 180 s: {'met' if full < 180 else 'NOT met'} |",
+        f"| ratio full / bare | {full / bare:.2f} | |", MARK[1]])
+    print(text)
+    if a.write:
+        path = ROOT / "BENCHMARKS.md"
+        old = path.read_text()
+        if MARK[0] in old:
+            new = re.sub(re.escape(MARK[0]) + ".*?" + re.escape(MARK[1]), lambda _: text, old, flags=re.S)
+        else:
+            new = old.rstrip() + "\n\n" + text + "\n"
+        path.write_text(new)
+
+
+if __name__ == "__main__":
+    main()

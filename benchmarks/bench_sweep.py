@@ -1,0 +1,296 @@
+"""Sweep throughput and memory (issue 5), written to BENCHMARKS.md between its bench_sweep markers.
+
+For smc-sat, iansmc and nnsmc, measured side by side, in interleaved rounds:
+
+* **MuJoCo ceiling**: ``mujoco.rollout`` replaying open-loop steps (zero force)
+  of the very models a 256-trial sweep compiles (one per sampled plant, RK4,
+  1 ms), from the same initial states, for 10 s, on 2 threads;
+* **MuJoCo sweep**: ``run_sweep`` of those 256 trials x 10 s (the default
+  robustness randomisation on the MuJoCo plant, all of the paper's
+  disturbances), the batch on the same 2 threads; the whole sweep is timed
+  (spec, 256 model compilations, stepping, controllers, part and results files);
+  goal >= 0.8 x the ceiling;
+* **analytic sweep**: ``run_sweep`` of 8192 trials x 10 s on 2 worker processes
+  (4 chunks of 2048), timed whole (process start included); goal >= 20 x the MuJoCo
+  ceiling for smc-sat and iansmc;
+* **memory**: a 10 000-trial sweep in a fresh process (``nnsmc sweep``, 2
+  workers); peak resident set of the parent and of the largest worker
+  (``getrusage``); goal <= 1 GiB in every process.
+
+Usage: ``python benchmarks/bench_sweep.py [--rounds 3] [--no-write]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CONTROLLERS = ("smc-sat", "iansmc", "nnsmc")
+START, END = "<!-- bench_sweep:start -->", "<!-- bench_sweep:end -->"
+
+
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def mujoco_spec(controller: str, n: int = 256, duration: float = 10.0):
+    from nnsmc.sweep.robustness import spec_path
+    from nnsmc.sweep.spec import load_spec
+
+    return load_spec(spec_path(), controllers=[controller], plant="mujoco", n=n, chunk=n, sets=[f"duration={duration}"])
+
+
+def analytic_spec(controller: str, n: int = 8192, duration: float = 10.0):
+    from nnsmc.sweep.robustness import spec_path
+    from nnsmc.sweep.spec import load_spec
+
+    return load_spec(spec_path(), controllers=[controller], n=n, chunk=2048, sets=[f"duration={duration}"])
+
+
+def rollout_ceiling(spec, nthread: int = 2, block: int = 2000) -> float:
+    """Trial-steps/s of mujoco.rollout on the sweep's own models and initial states."""
+    import mujoco
+    from mujoco import rollout
+
+    from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
+
+    trials = [spec.trial(i) for i in range(spec.n)]
+    plant = BatchMujocoPlant([t.params for t in trials], [t.scenario for t in trials],
+                             np.array([t.x0 for t in trials]), spec.run["dt"], nthread=1)
+    models = plant.models
+    datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    size = mujoco.mj_stateSize(models[0], kind)
+    state0 = np.zeros((spec.n, size))
+    for i, (m, t) in enumerate(zip(models, trials)):
+        d = mujoco.MjData(m)
+        d.qpos[:] = (t.x0[0], t.x0[2])
+        d.qvel[:] = (t.x0[1], t.x0[3])
+        mujoco.mj_forward(m, d)
+        mujoco.mj_getState(m, d, state0[i], kind)
+    steps = spec.n_steps
+    out = np.empty((spec.n, block, size))
+    ctrl = np.zeros((spec.n, block, 1))
+    init = state0
+    t0 = time.perf_counter()
+    done = 0
+    while done < steps:
+        k = min(block, steps - done)
+        rollout.rollout(models, datas, init, ctrl[:, :k], nstep=k, state=out[:, :k], skip_checks=True)
+        init = out[:, k - 1].copy()
+        done += k
+    return spec.n * steps / (time.perf_counter() - t0)
+
+
+def cpu_split(spec, controller: str, steps: int = 500) -> tuple[float, float]:
+    """CPU time per step [s] of (the sweep's Python work for all trials, MuJoCo's batch step on 2 threads).
+
+    The Python work (state reads, checks, controllers, metrics, disturbances) is timed with
+    the batch's step replaced by a no-op; the two add up to the sweep's CPU per step, which
+    other processes on the machine disturb far less than wall-clock ratios.
+    """
+    from nnsmc.sweep.batch_controllers import make_batch_controller
+    from nnsmc.sweep.engine import make_batch_plant, simulate_batch
+    from nnsmc.sweep.streaming import late_start_row
+
+    trials = [spec.trial(i) for i in range(spec.n)]
+    plant = make_batch_plant(spec, trials, 2)
+    t0 = time.process_time()
+    for _ in range(steps):
+        plant.batch.step(None)
+    mj = (time.process_time() - t0) / steps
+    plant = make_batch_plant(spec, trials, 2)
+    dt = spec.run["dt"]
+
+    class NoStep:  # time advances as MuJoCo's would, nothing else
+        warning = plant.batch.warning
+
+        def step(self, ids=None):
+            plant.time[:] += dt
+
+    plant.batch = NoStep()
+    ctrl = make_batch_controller(spec.configs[controller], spec.n)
+    t0 = time.process_time()
+    simulate_batch(plant, ctrl, steps, dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"],
+                   late_start=np.full(spec.n, late_start_row(steps + 1, dt)))
+    return (time.process_time() - t0) / steps, mj
+
+
+def sweep_rate(spec, workers: int, nthread: int | None = None) -> float:
+    """Trial-steps/s of a whole run_sweep (timed from the call to its return)."""
+    from nnsmc.sweep.executors import run_sweep
+
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
+        t0 = time.perf_counter()
+        run_sweep(spec, Path(tmp) / "out", workers=workers, progress=False, nthread=nthread)
+        el = time.perf_counter() - t0
+    return spec.n * spec.n_steps / el
+
+
+MEMORY_CODE = r"""
+import os, sys, threading, time
+import nnsmc.cli
+
+def hwm(pid):
+    # VmHWM: the process's own peak RSS (getrusage would also count what a fork inherited)
+    try:
+        for line in open(f"/proc/{pid}/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+
+peaks, stop = {}, threading.Event()
+
+def children(pid):
+    out = []
+    try:
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            out += [int(c) for c in open(f"/proc/{pid}/task/{tid}/children").read().split()]
+    except OSError:
+        pass
+    return out
+
+def watch():
+    while not stop.is_set():
+        for c in children(os.getpid()):
+            v = hwm(c)
+            if v is not None:
+                peaks[c] = max(peaks.get(c, 0.0), v)
+        time.sleep(0.1)
+
+th = threading.Thread(target=watch, daemon=True)
+th.start()
+t0 = time.perf_counter()
+rc = nnsmc.cli.main(sys.argv[1:])
+el = time.perf_counter() - t0
+stop.set(); th.join()
+print("RSS", hwm(os.getpid()), max(peaks.values(), default=0.0), el, rc, len(peaks))
+"""
+
+
+def memory(plant: str, controller: str, n: int, duration: float) -> dict[str, float]:
+    """Peak RSS [MiB] (VmHWM) of a fresh ``nnsmc sweep`` process and of its largest worker."""
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_mem_") as tmp:
+        args = ["sweep", "--spec", str(ROOT / "src/nnsmc/sweep/specs/robustness.toml"), "--controller", controller,
+                "--plant", plant, "--n", str(n), "--set", f"duration={duration}",
+                "--set", f"chunk={1024 if plant == 'analytic' else 256}", "--workers", "2", "--no-progress",
+                "--out", tmp + "/out"]
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+        res = subprocess.run([sys.executable, "-c", MEMORY_CODE, *args], capture_output=True, text=True, env=env,
+                             timeout=3600)
+        line = [ln for ln in res.stdout.splitlines() if ln.startswith("RSS")]
+        if res.returncode != 0 or not line:
+            raise RuntimeError(f"memory run failed: {res.stderr[-2000:]}")
+        _, s, c, el, rc, _n = line[0].split()
+        return {"parent": float(s), "worker": float(c), "seconds": float(el)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--no-write", action="store_true", help="print the section only")
+    args = ap.parse_args()
+    import mujoco
+
+    load0 = os.getloadavg()[0]
+    rows: dict[str, dict[str, list[float]]] = {c: {"ceiling": [], "mujoco": [], "analytic": [], "py": [], "mj": []}
+                                               for c in CONTROLLERS}
+    for r in range(args.rounds):
+        for c in CONTROLLERS:
+            ms, an = mujoco_spec(c), analytic_spec(c)
+            ceil = rollout_ceiling(ms)
+            mj = sweep_rate(ms, workers=2)  # one chunk: runs here, the batch on 2 threads
+            a = sweep_rate(an, workers=2)
+            rows[c]["ceiling"].append(ceil)
+            rows[c]["mujoco"].append(mj)
+            rows[c]["analytic"].append(a)
+            py, mjc = cpu_split(ms, c)
+            rows[c]["py"].append(py)
+            rows[c]["mj"].append(mjc)
+            print(f"round {r + 1} {c}: ceiling {ceil:.4g}, mujoco sweep {mj:.4g} ({mj / ceil:.3f}x), "
+                  f"analytic sweep {a:.4g} ({a / ceil:.1f}x) trial-steps/s", flush=True)
+    mem = {"analytic": memory("analytic", "nnsmc", 10_000, 5.0), "mujoco": memory("mujoco", "smc-sat", 10_000, 0.2)}
+    print(f"memory: {mem}", flush=True)
+    load1 = os.getloadavg()[0]
+
+    def med(v):
+        return float(np.median(v))
+
+    lines = [START, "## Monte Carlo sweeps (`benchmarks/bench_sweep.py`)", "",
+             f"{time.strftime('%Y-%m-%d')}, {cpu_name()}, {os.cpu_count()} cores, 1-minute load average "
+             f"{load0:.2f} before and {load1:.2f} after; mujoco {mujoco.__version__}, numpy {np.__version__}, "
+             f"Python {platform.python_version()}.  {args.rounds} interleaved rounds (ceiling, MuJoCo sweep, analytic "
+             "sweep, per controller); each ratio is the median over rounds of the ratio within a round.", "",
+             "Workload: the default robustness randomisation (masses ±20 %, length ±10 %, θ0 ±0.3 rad, all of the "
+             "paper's disturbances with a random d2 phase), RK4 at 1 ms, 10 s per trial.  **Ceiling**: "
+             "`mujoco.rollout` replaying open-loop steps of the same 256 models (one per sampled plant) from the same "
+             "initial states on 2 threads.  **MuJoCo sweep**: `nnsmc sweep --plant mujoco` of those 256 trials "
+             "(one batch on the same 2 threads), timed whole: spec, model compilation, stepping, controllers, "
+             "disturbances, files.  **Analytic sweep**: 8192 trials on 2 worker processes (4 chunks of 2048), timed "
+             "whole including process start.  Peak memory is each process's own VmHWM.", "",
+             "| controller | MuJoCo ceiling [trial-steps/s] | MuJoCo sweep [trial-steps/s] | sweep / ceiling (goal ≥ 0.8) | "
+             "analytic sweep [trial-steps/s] | analytic / ceiling (goal ≥ 20 for smc-sat, iansmc) |",
+             "|---|---:|---:|---:|---:|---:|"]
+    verdict = {}
+    for c in CONTROLLERS:
+        d = rows[c]
+        rm = med([m / ce for m, ce in zip(d["mujoco"], d["ceiling"])])
+        ra = med([a / ce for a, ce in zip(d["analytic"], d["ceiling"])])
+        verdict[c] = (rm, ra)
+        goal_a = "yes" if ra >= 20 else "no"
+        goal_a = goal_a if c != "nnsmc" else "(no goal)"
+        lines.append(f"| {c} | {med(d['ceiling']):.3g} | {med(d['mujoco']):.3g} | **{rm:.2f}** "
+                     f"({'met' if rm >= 0.8 else 'not met'}) | {med(d['analytic']):.3g} | **{ra:.1f}** {goal_a} |")
+    lines += ["", "Where the MuJoCo sweep's time goes, in CPU time per step of the 256 trials (less disturbed by "
+              "other processes than the wall-clock ratios above; medians): the sweep's own Python work runs while "
+              "the batch's 2 threads wait, so on an idle machine the ratio would be about "
+              "(MuJoCo / 2) / (MuJoCo / 2 + Python).", "",
+              "| controller | Python work per step [µs] | MuJoCo batch step, CPU of both threads [µs] | idle-machine estimate of sweep / ceiling |",
+              "|---|---:|---:|---:|"]
+    for c in CONTROLLERS:
+        py, mjc = med(rows[c]["py"]) * 1e6, med(rows[c]["mj"]) * 1e6
+        lines.append(f"| {c} | {py:.0f} | {mjc:.0f} | {mjc / 2 / (mjc / 2 + py):.2f} |")
+    lines += ["", "| 10 000-trial sweep, 2 workers | duration | wall [s] | peak RSS parent [MiB] | peak RSS largest worker [MiB] | goal ≤ 1024 MiB |",
+              "|---|---|---:|---:|---:|---|"]
+    for plant, (c, dur) in (("analytic", ("nnsmc", 5.0)), ("mujoco", ("smc-sat", 0.2))):
+        m = mem[plant]
+        ok = "met" if max(m["parent"], m["worker"]) <= 1024 else "not met"
+        lines.append(f"| {plant}, {c} | {dur:g} s | {m['seconds']:.1f} | {m['parent']:.0f} | {m['worker']:.0f} | {ok} |")
+    lines += ["", "Metrics are streamed (a few numbers per trial), so memory does not grow with the duration; a chunk "
+              "holds its trials' state, controllers and, for MuJoCo, its 256 models.  nnsmc's bound is its network: "
+              "27 Gaussian nodes per trial, i.e. an exp and three 27-term dot products per trial and step on "
+              "(27, N) arrays, several times the work of the whole RK4 step.", END]
+    section = "\n".join(lines)
+    print(section)
+    if not args.no_write:
+        path = ROOT / "BENCHMARKS.md"
+        text = path.read_text(encoding="utf-8") if path.is_file() else "# Benchmarks\n"
+        if START in text and END in text:
+            head, rest = text.split(START, 1)
+            _, tail = rest.split(END, 1)
+            text = head + section + tail
+        else:
+            text = text.rstrip("\n") + "\n\n" + section + "\n"
+        path.write_text(text, encoding="utf-8")
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

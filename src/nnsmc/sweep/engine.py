@@ -1,0 +1,254 @@
+"""The batched closed loop: the rules of :func:`nnsmc.runner.simulate` for many trials at once.
+
+Per step ``k`` (``t = k dt``) for the active trials: a trial whose state is
+non-finite, or (stabilising controllers) has ``|theta| > theta_limit``, stops
+at row ``k``; the controller computes every remaining force once; a trial whose
+force is non-finite stops at row ``k``; the row is added to the streaming
+metrics; the plant advances with the forces held; a trial whose MuJoCo
+simulation was reset stops after row ``k``.  A stopped trial leaves the batch
+(every per-trial array is compacted), so it costs nothing more and never stops
+the others.  The failure reasons are the runner's strings.
+
+``y_err_late_max`` needs the run's end in advance (:mod:`nnsmc.sweep.streaming`):
+trials that stop early are run a second time, alone among themselves, with
+their own second half; the rest of their metrics must come out identical, which
+is checked.
+
+:func:`run_chunk` runs one chunk of one controller and returns its table
+columns; it is what the local and Dask executors call.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+from functools import lru_cache
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import RunFailed
+from ..metrics import METRIC_KEYS
+from .batch_controllers import make_batch_controller
+from .batch_model import BatchAnalyticPlant
+from .spec import SweepSpec, Trial, build_spec
+from .streaming import Accumulators, late_start_row
+
+Arr = np.ndarray
+TIMING_COLUMNS = ("chunk_wall_s", "worker")
+
+
+def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
+                   late_start: Arr, rail: float | None = None, control_every: int = 1) -> list[dict[str, Any]]:
+    """Run ``n_steps`` steps of the closed loop for every trial; one outcome dict per trial.
+
+    An outcome holds the metrics of :data:`nnsmc.metrics.METRIC_KEYS`, ``reason``
+    and ``rows`` (the number of finite rows the metrics cover).
+    """
+    gen = _closed_loop(plant, ctrl, n_steps, dt=dt, yd=yd, theta_limit=theta_limit, late_start=late_start,
+                       rail=rail, control_every=control_every)
+    return _drive([gen])[0]
+
+
+def _drive(gens: list) -> list[list[dict[str, Any]]]:
+    """Run closed loops round-robin (each yields while its plant steps).  Overlapping two
+    MuJoCo half-batches this way, one stepping in a thread while the other's controllers
+    run, was measured slower than one batch on 2 threads (0.55-0.59 vs 0.71-0.73 of the
+    rollout ceiling), so the sweep drives one loop per chunk."""
+    results: list[Any] = [None] * len(gens)
+    live = list(range(len(gens)))
+    while live:
+        for i in list(live):
+            try:
+                next(gens[i])
+            except StopIteration as stop:
+                results[i] = stop.value
+                live.remove(i)
+    return results
+
+
+def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
+                 late_start: Arr, rail: float | None = None, control_every: int = 1):
+    """The loop of :func:`simulate_batch` as a generator (it yields while the plant steps)."""
+    n = len(late_start)
+    out: list[dict[str, Any] | None] = [None] * n
+    ids = np.arange(n)
+    acc = Accumulators(late_start, yd)
+    lim = theta_limit if (theta_limit is not None and ctrl.stabilising) else math.inf
+    rail_lim = rail if rail is not None else math.inf
+    u = np.zeros(n)
+    analytic = plant.name == "analytic"
+
+    def finish(sel: Arr, diverged: bool, t_fail: float | None, reasons: Sequence[str | None]) -> None:
+        for j, (i, m) in enumerate(zip(sel.tolist(), acc.finish(sel, dt, diverged))):
+            out[int(ids[i])] = {**m, "diverged": diverged, "t_fail": t_fail, "reason": reasons[j], "rows": acc.rows}
+
+    def compact(keep: Arr) -> None:
+        nonlocal ids, u
+        ids = ids[keep]
+        u = u[keep]
+        plant.take(keep)
+        ctrl.take(keep)
+        acc.take(keep)
+
+    fault = plant.fault()  # MuJoCo may warn while computing the initial state
+    with np.errstate(all="ignore"):
+        for k in range(n_steps + 1):
+            t = k * dt
+            y, v, th, w = plant.state()
+            s = y + v + th + w
+            # fast test: a NaN or inf in any state makes the sum non-finite, a NaN angle the max;
+            # an overflowing sum of finite values only sends the step to the exact masks below
+            ok = fault is None and math.isfinite(float(s.sum())) and float(np.abs(th).max()) <= lim \
+                and (rail_lim == math.inf or float(np.abs(y).max()) <= rail_lim)
+            if not ok:  # the masks, only on the (rare) steps where some trial may fail
+                bad = ~np.isfinite(s)  # s - s != 0: NaN or inf anywhere in x
+                if fault is not None:
+                    bad |= fault[0]
+                fail = bad | ~(np.abs(th) <= lim) | ~(np.abs(y) <= rail_lim)
+                if fail.any():
+                    sel = np.flatnonzero(fail)
+                    faults = dict(zip(np.flatnonzero(fault[0]).tolist(), fault[1])) if fault is not None else {}
+                    reasons = [faults.get(i) or "non-finite state" if bad[i] else
+                               f"|theta| = {abs(float(th[i])):.4g} rad exceeds theta_limit = {lim:.4g} rad"
+                               if not abs(float(th[i])) <= lim else
+                               f"the cart left the rail: |y| = {abs(float(y[i])):.4g} m > rail = {rail_lim:.4g} m"
+                               for i in sel.tolist()]
+                    finish(sel, True, t, reasons)
+                    keep = ~fail
+                    compact(keep)
+                    if not len(ids):
+                        break
+                    y, v, th, w = y[keep], v[keep], th[keep], w[keep]
+            fault = None
+            trig = (np.sin(th), np.cos(th)) if analytic else None  # shared by the law and RK4's first stage
+            if k % control_every == 0:
+                u = ctrl(t, y, v, th, w, trig)
+                if not math.isfinite(float(u.sum())):
+                    badu = ~np.isfinite(u)
+                    if badu.any():
+                        sel = np.flatnonzero(badu)
+                        finish(sel, True, t, [f"controller returned a non-finite force ({float(u[i])})" for i in sel])
+                        keep = ~badu
+                        compact(keep)
+                        if not len(ids):
+                            break
+                        y, th = y[keep], th[keep]
+                        trig = (trig[0][keep], trig[1][keep]) if trig is not None else None
+            acc.confirm(y, th, u)
+            if k == n_steps:
+                finish(np.arange(len(ids)), False, None, [None] * len(ids))
+                break
+            plant.step_begin(u, k, trig)
+            yield
+            plant.step_end()
+            fault = plant.fault()
+            if fault is not None:
+                mask, reasons = fault
+                finish(np.flatnonzero(mask), True, (k + 1) * dt, reasons)
+                compact(~mask)
+                fault = None
+                if not len(ids):
+                    break
+    plant.close()
+    return out
+
+
+def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial], nthread: int = 1) -> Any:
+    dt = spec.run["dt"]
+    x0 = np.array([t.x0 for t in trials], dtype=float)
+    params = [t.params for t in trials]
+    scens = [t.scenario for t in trials]
+    if spec.plant == "mujoco":
+        from .mujoco_batch import BatchMujocoPlant
+
+        return BatchMujocoPlant(params, scens, x0, dt, yd=spec.run["yd"], nthread=nthread)
+    return BatchAnalyticPlant(params, scens, x0, dt)
+
+
+def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
+    """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``."""
+    cfg = spec.configs[controller]
+    n_steps, dt = cfg.n_steps, spec.run["dt"]
+    kw = dict(dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"], rail=spec.run["rail"],
+              control_every=cfg.control_every)
+
+    def once(group: Sequence[Trial], late: Arr) -> list[dict[str, Any]]:
+        return simulate_batch(make_batch_plant(spec, group, nthread), make_batch_controller(cfg, len(group)),
+                              n_steps, late_start=late, **kw)
+
+    full = late_start_row(n_steps + 1, dt)
+    res = once(trials, np.full(len(trials), full, dtype=np.int64))
+    early = [i for i, r in enumerate(res) if r["rows"] != n_steps + 1 and r["rows"] > 0]
+    if early:
+        again = once([trials[i] for i in early], np.array([late_start_row(res[i]["rows"], dt) for i in early]))
+        for i, r in zip(early, again):
+            same = {k: r[k] for k in r if k != "y_err_late_max"} == {k: res[i][k] for k in r if k != "y_err_late_max"}
+            if not same:
+                raise RunFailed(f"trial {trials[i].index} of {controller} did not repeat itself in its second run "
+                                f"(the batched engine must be deterministic)")
+            res[i] = r
+    return res
+
+
+def success_of(m: dict[str, Any], thresholds: dict[str, float]) -> tuple[bool, str | None]:
+    """The success flag and, for a failed run, why (docs/sweeps.md)."""
+    if m["diverged"]:
+        return False, f"diverged: {m['reason']}"
+    why = []
+    for key, unit in (("y_err_late_max", "m"), ("theta_max", "rad")):
+        v, lim = m[key], thresholds[key]
+        if v is None or not v <= lim:
+            why.append(f"{key} = {'n/a' if v is None else format(v, '.4g')} {unit} > {lim:g} {unit}")
+    return (not why), ("; ".join(why) or None)
+
+
+@lru_cache(maxsize=8)
+def _spec_from_json(text: str) -> SweepSpec:
+    import json
+
+    return build_spec(json.loads(text))
+
+
+def spec_of(canonical: dict[str, Any] | SweepSpec) -> SweepSpec:
+    """A spec from its canonical data (what workers receive), built once per process."""
+    if isinstance(canonical, SweepSpec):
+        return canonical
+    import json
+
+    return _spec_from_json(json.dumps(canonical, sort_keys=True))
+
+
+def run_chunk(canonical: dict[str, Any] | SweepSpec, controller: str, chunk: int, nthread: int = 1) -> dict[str, list]:
+    """The result columns of chunk ``chunk`` of ``controller`` (a worker's task)."""
+    t0 = time.perf_counter()
+    spec = spec_of(canonical)
+    trials = [spec.trial(i) for i in spec.chunk_indices(chunk)]
+    res = run_trials(spec, controller, trials, nthread=nthread)
+    if spec.plant == "mujoco":
+        import gc
+
+        from .mujoco_batch import release_memory
+
+        gc.collect()
+        release_memory()  # the chunk's models are freed: hand the heap back before the next chunk
+    cols: dict[str, list] = {name: [] for name in result_columns(spec)}
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    for tr, m in zip(trials, res):
+        ok, why = success_of(m, spec.success)
+        row = {"controller": controller, "plant": spec.plant, "index": tr.index, "seed": tr.seed, "chunk": chunk,
+               **tr.sampled, **{k: m[k] for k in METRIC_KEYS}, "reason": m["reason"], "success": ok, "failure": why}
+        for k, v in row.items():
+            cols[k].append(v)
+    wall = time.perf_counter() - t0
+    cols["chunk_wall_s"] = [wall] * len(trials)
+    cols["worker"] = [worker] * len(trials)
+    return cols
+
+
+def result_columns(spec: SweepSpec) -> list[str]:
+    """Column order of ``results.parquet``."""
+    return (["controller", "plant", "index", "seed", "chunk", *spec.randomised, *METRIC_KEYS, "reason",
+             "success", "failure"] + list(TIMING_COLUMNS))

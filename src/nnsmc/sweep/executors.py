@@ -1,0 +1,175 @@
+"""Running a sweep's chunks: in this process, on local processes, or on a Dask cluster.
+
+A task is one chunk of one controller (:func:`nnsmc.sweep.engine.run_chunk`):
+it receives the spec as plain data and returns its table columns, which this
+process writes as a part file.  A chunk's result does not depend on where it
+ran, so the table is the same with 1 worker, with many, or on a cluster (on
+machines with the same software; docs/sweeps.md).
+
+* ``workers = 1``: the chunks run here, one after another;
+* ``workers > 1`` (default: every core): a :class:`concurrent.futures.ProcessPoolExecutor`
+  with the ``spawn`` start method (no server to start);
+* ``scheduler = "tcp://HOST:PORT"``: a :class:`distributed.Client` connected to an
+  existing Dask scheduler; every worker of the cluster needs nnsmc installed.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+from ..errors import InputError
+from .engine import run_chunk
+from .spec import SweepSpec
+from .store import ResultStore
+
+CONNECT_TIMEOUT = 10.0  # s for the Dask handshake once the port answers (a refused port fails at once)
+REBUILD_EVERY = 5.0  # s between rebuilds of results.parquet while the sweep runs
+
+
+def connect(address: str, timeout: float = CONNECT_TIMEOUT):
+    """A :class:`distributed.Client` on ``address``; an unreachable one is bad input (status 2)."""
+    if "://" not in address:
+        raise InputError(f"--scheduler {address!r} is not allowed: write tcp://HOST:PORT")
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover - a declared dependency
+        raise InputError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    _probe(address, timeout)
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({type(exc).__name__})") from None
+    except ValueError as exc:
+        raise InputError(f"--scheduler {address!r} is not allowed: {exc}") from None
+
+
+def _probe(address: str, timeout: float) -> None:
+    """A refused or unresolvable tcp:// address fails now (distributed would retry until its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname or not parts.port:
+        if parts.scheme in ("tcp", "tls"):
+            raise InputError(f"--scheduler {address!r} is not allowed: write tcp://HOST:PORT")
+        return  # another transport (inproc://, ucx://): let distributed judge it
+    try:
+        socket.create_connection((parts.hostname, parts.port), timeout=min(timeout, 2.0)).close()
+    except OSError as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address}: {exc.strerror or type(exc).__name__}") from None
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # the batches are elementwise; no BLAS threads
+
+
+@dataclass
+class SweepSummary:
+    """What :func:`run_sweep` did."""
+
+    out: Path
+    runs: int
+    ran: int
+    skipped: int
+    elapsed_s: float
+    trial_steps: int
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.trial_steps / self.elapsed_s if self.elapsed_s > 0 else 0.0
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, client: Any = None,
+              progress: bool = True, nthread: int | None = None) -> SweepSummary:
+    """Run every missing chunk of ``spec`` into ``out`` and rebuild ``results.parquet``.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local processes (default every core); ignored with ``client``.
+    client : distributed.Client, optional
+        Run the chunks on this Dask cluster (see :func:`connect`).
+    nthread : int, optional
+        Threads of each MuJoCo batch (default: cores / workers; 1 on a cluster).
+    """
+    from tqdm import tqdm
+
+    store = ResultStore(out, spec)
+    store.open()
+    done = store.finished()
+    todo = [(c, k) for k in range(spec.n_chunks()) for c in spec.controllers if (c, k) not in done]
+    size = {k: len(spec.chunk_indices(k)) for k in range(spec.n_chunks())}
+    total = spec.n * len(spec.controllers)
+    skipped = sum(size[k] for _, k in done)
+    workers = default_workers() if workers is None else workers
+    if nthread is None:
+        nthread = 1 if client is not None else max(1, (os.cpu_count() or 1) // max(1, min(workers, len(todo) or 1)))
+    steps = spec.n_steps
+    t0 = time.perf_counter()
+    bar = tqdm(total=total, initial=skipped, unit="trial", desc="sweep", disable=not progress, dynamic_ncols=True,
+               smoothing=0.1)
+    ran = 0
+    try:
+        for (c, k), cols in _results(spec, todo, workers, client, nthread):
+            store.write_part(c, k, cols)
+            ran += size[k]
+            bar.update(size[k])
+            el = time.perf_counter() - t0
+            bar.set_postfix_str(f"{ran * steps / el:.3g} trial-steps/s" if el > 0 else "")
+            store.rebuild(every=REBUILD_EVERY)
+    finally:
+        bar.close()
+        store.rebuild()
+    return SweepSummary(Path(out), total, ran, skipped, time.perf_counter() - t0, ran * steps)
+
+
+def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client: Any,
+             nthread: int) -> Iterator[tuple[tuple[str, int], dict[str, list]]]:
+    canonical = spec.canonical()
+    if not todo:
+        return
+    if client is not None:
+        from distributed import as_completed
+
+        prefix = spec.digest()[:12]
+        futures = {client.submit(run_chunk, canonical, c, k, nthread, pure=False, key=f"nnsmc-sweep-{prefix}-{c}-{k}"): (c, k)
+                   for c, k in todo}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+        return
+    if workers <= 1 or len(todo) == 1:
+        for c, k in todo:
+            yield (c, k), run_chunk(spec, c, k, nthread)
+        return
+    import multiprocessing as mp
+
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn"),
+                               initializer=_init_worker)
+    try:
+        # at most 2 chunks queued per worker: a killed sweep has few half-done chunks
+        pending: dict[Any, tuple[str, int]] = {}
+        queue = list(todo)
+        limit = 2 * min(workers, len(todo))
+        while queue or pending:
+            while queue and len(pending) < limit:
+                c, k = queue.pop(0)
+                pending[pool.submit(run_chunk, canonical, c, k, nthread)] = (c, k)
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                key = pending.pop(fut)
+                yield key, fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -1,0 +1,374 @@
+"""Monte Carlo sweeps (issue 5): spec and seeding, batched engine vs single runs, executors, resume.
+
+Tolerances (docs/sweeps.md): the batched analytic engine follows the scalar
+arithmetic, so its metrics equal a single run's to 1e-12 relative (measured
+<= 4e-14; what remains is the order of summation of the integrals and of the
+networks' dot products).  The MuJoCo batch is the same MuJoCo code without a
+disturbance (1e-12, measured <= 2e-14); with the scenario's disturbances, which
+the batch holds over each step instead of evaluating them at every RK4 stage,
+the continuous laws agree to 1e-4 relative (measured <= 1.2e-6).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nnsmc import metrics
+from nnsmc.errors import InputError
+from nnsmc.metrics import METRIC_KEYS
+from nnsmc.sweep.batch_controllers import BATCHED, make_batch_controller
+from nnsmc.sweep.batch_model import BatchAnalyticPlant
+from nnsmc.sweep.engine import run_trials, simulate_batch
+from nnsmc.sweep.replay import max_relative_difference, single_run
+from nnsmc.sweep.report import wilson
+from nnsmc.sweep.spec import load_spec, param_rng, run_seed
+from nnsmc.sweep.streaming import Accumulators, late_start_row
+
+ALL = ("smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc")
+RANDOM = ['randomize.M={dist="uniform",low=16.0,high=24.0}', 'randomize.m={dist="uniform",low=1.44,high=2.16}',
+          'randomize.L={dist="uniform",low=0.27,high=0.33}', 'randomize.theta0={dist="uniform",low=-0.3,high=0.3}',
+          'randomize.d2_phase={dist="uniform",low=0.0,high=6.283185307179586}']
+SPEC_TOML = """
+n = 12
+seed = 7
+controllers = ["smc-sat", "nnsmc"]
+scenario = "unmatched"
+duration = 1.0
+chunk = 4
+[randomize]
+M = { dist = "uniform", low = 16.0, high = 24.0 }
+theta0 = { dist = "normal", mean = 0.0, std = 0.1, low = -0.3, high = 0.3 }
+d2_phase = { dist = "uniform", low = 0.0, high = 6.283185307179586 }
+"""
+
+
+def spec_file(tmp_path: Path, text: str = SPEC_TOML) -> Path:
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    return path
+
+
+def table(out: Path):
+    """results.parquet without the timing columns, as an Arrow table."""
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(out / "results.parquet")
+    return t.drop_columns(["chunk_wall_s", "worker"])
+
+
+# --- spec and seeding -----------------------------------------------------------------
+def test_toml_and_command_line_give_the_same_spec(tmp_path):
+    a = load_spec(spec_file(tmp_path))
+    b = load_spec(None, controllers=["smc-sat", "nnsmc"], n="12", seed="7", chunk="4",
+                  sets=["scenario=unmatched", "duration=1.0"],
+                  randomize=["M=uniform:16,24", "theta0=normal:0,0.1,-0.3,0.3", f"d2_phase=uniform:0,{2 * math.pi!r}"])
+    assert a.digest() == b.digest()
+    # the resolved TOML the sweep writes loads back to the same spec
+    again = spec_file(tmp_path, a.to_toml())
+    assert load_spec(again).digest() == a.digest()
+
+
+def test_each_run_and_parameter_has_its_own_stream():
+    s1 = load_spec(None, controllers=["smc-sat"], n=50, seed=3, randomize=["M=uniform:16,24"])
+    s2 = load_spec(None, controllers=["smc-sat", "lqr"], n=20, seed=3, randomize=["M=uniform:16,24", "L=loguniform:0.27,0.33"])
+    # the same run draws the same M whatever the sweep's size, controllers or other parameters
+    assert [s1.sample(i)["M"] for i in range(20)] == [s2.sample(i)["M"] for i in range(20)]
+    expected = param_rng(3, 5, "M").uniform(16.0, 24.0)
+    assert s1.sample(5)["M"] == expected
+    assert s1.trial(5).seed == run_seed(3, 5) == int(np.random.SeedSequence(3, spawn_key=(5,)).generate_state(1, np.uint64)[0])
+    assert len({s1.sample(i)["M"] for i in range(50)}) == 50
+    assert all(0.27 <= s2.sample(i)["L"] <= 0.33 for i in range(20))
+
+
+def test_grid_choice_and_truncated_normal():
+    s = load_spec(None, controllers=["smc-sat"], n=12, sets=['randomize.L={dist="grid",values=[0.27,0.3,0.33]}',
+                                                             'randomize.M={dist="grid",low=16.0,high=24.0,num=2}'],
+                  randomize=["d1=choice:0,0.2", "theta0=normal:0,1,-0.1,0.2"])
+    pts = [(s.sample(i)["M"], s.sample(i)["L"]) for i in range(12)]
+    assert pts[:6] == [(16.0, 0.27), (16.0, 0.3), (16.0, 0.33), (24.0, 0.27), (24.0, 0.3), (24.0, 0.33)]
+    assert pts[6:] == pts[:6]  # index mod the grid's size
+    assert {s.sample(i)["d1"] for i in range(12)} <= {0.0, 0.2}
+    assert all(-0.1 <= s.sample(i)["theta0"] <= 0.2 for i in range(12))
+    tr = s.trial(4)
+    assert tr.x0[2] == s.sample(4)["theta0"] and (tr.params.M, tr.params.L) == (24.0, 0.3)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--randomize", "Q=uniform:1,2"], "unknown parameter 'Q'"),
+    (["--randomize", "M=uniform:24,16"], "empty range"),
+    (["--randomize", "L=uniform:0.3,0.3"], "empty range"),
+    (["--randomize", "M=uniform:-2,24"], "must be > 0"),
+    (["--randomize", "m=normal:1.8,0.2"], "must be > 0"),
+    (["--n", "0"], "n = 0"),
+    (["--n", "-5"], "n = -5"),
+    (["--set", 'randomize.M={dist="beta",a=1}'], "unknown distribution 'beta'"),
+    (["--randomize", "M=weibull:1,2"], "unknown distribution 'weibull'"),
+    (["--controller", "pid"], "unknown controller 'pid'"),
+    (["--scheduler", "tcp://127.0.0.1:1"], "cannot reach the Dask scheduler"),
+    (["--workers", "0"], "--workers = 0"),
+    (["--set", "randomize.M={dist=\"uniform\",lo=1,high=2}"], "unknown key(s) lo"),
+])
+def test_bad_specs_fail_at_once_before_any_work(run_cli, one_line_error, tmp_path, args, message):
+    out = tmp_path / "out"
+    if "--controller" not in args:
+        args = ["--controller", "smc-sat", *args]
+    t0 = time.monotonic()
+    status, o, e = run_cli("sweep", *args, "--out", out)
+    line = one_line_error(status, o, e)
+    assert message in line
+    assert time.monotonic() - t0 < 5.0
+    assert not out.exists()  # nothing was started
+
+
+def test_restart_with_other_arguments_is_refused(run_cli, one_line_error, tmp_path):
+    spec = spec_file(tmp_path)
+    out = tmp_path / "out"
+    assert run_cli("sweep", "--spec", spec, "--workers", "1", "--no-progress", "--set", "duration=0.2", "--out", out)[0] == 0
+    line = one_line_error(*run_cli("sweep", "--spec", spec, "--workers", "1", "--no-progress", "--set", "duration=0.3",
+                                   "--out", out))
+    assert "holds another sweep" in line and "duration" in line
+
+
+# --- streaming metrics ----------------------------------------------------------------
+@pytest.mark.parametrize("rows, total", [(0, 50), (1, 50), (2, 50), (3, 50), (37, 50), (51, 50)])
+def test_streaming_metrics_equal_metrics_compute(rows, total):
+    rng = np.random.default_rng(rows)
+    dt, yd = 0.01, 2.0
+    n = 3
+    ys, ths, us = rng.normal(2.0, 0.1, (total + 1, n)), rng.normal(0, 0.2, (total + 1, n)), rng.normal(0, 5, (total + 1, n))
+    last = min(rows, total + 1)
+    acc = Accumulators(np.full(n, late_start_row(last, dt)), yd)
+    for k in range(last):
+        acc.confirm(ys[k], ths[k], us[k])
+    diverged = last < total + 1
+    got = acc.finish(np.arange(n), dt, diverged)
+    for j in range(n):
+        t = np.arange(total + 1) * dt
+        x = np.stack([ys[:, j], np.zeros(total + 1), ths[:, j], np.zeros(total + 1)], axis=1)
+        u = us[:, j].copy()
+        if diverged:
+            x[last:], u[last:] = np.nan, np.nan
+        want = metrics.compute(t[: last + 1] if diverged else t, x[: last + 1] if diverged else x,
+                               u[: last + 1] if diverged else u, yd, dt, diverged, None)
+        for k, v in got[j].items():
+            if v is None or want[k] is None:
+                assert v == want[k], k
+            else:
+                assert v == pytest.approx(want[k], rel=1e-12, abs=1e-15), k
+
+
+# --- the batched engine against single runs -------------------------------------------
+def _random_spec(plant: str, scenario: str, duration: float, controllers=ALL, n: int = 4):
+    return load_spec(None, controllers=list(controllers), plant=plant, n=n, seed=11,
+                     sets=[f"scenario={scenario}", f"duration={duration}", *RANDOM])
+
+
+def _assert_close(batch: dict, single: dict, rtol: float) -> None:
+    for k in METRIC_KEYS:
+        a, b = batch[k], single[k]
+        if isinstance(a, float) and isinstance(b, float):
+            assert a == pytest.approx(b, rel=rtol, abs=1e-12), k
+        else:
+            assert a == b, k
+    assert batch["reason"] == single["reason"]
+
+
+@pytest.mark.parametrize("controller", ALL)
+def test_analytic_batch_equals_single_runs(controller):
+    spec = _random_spec("analytic", "unmatched", 3.0, (controller,))
+    trials = [spec.trial(i) for i in range(spec.n)]
+    for tr, b in zip(trials, run_trials(spec, controller, trials)):
+        _assert_close(b, single_run(spec, controller, tr).metrics, 1e-12)
+
+
+def test_analytic_batch_steps_bit_for_bit_like_the_scalar_plant():
+    # smc-sat has no dot product: the batched step is the scalar arithmetic, to the last bit
+    spec = _random_spec("analytic", "unmatched", 0.5, ("smc-sat",), n=3)
+    trials = [spec.trial(i) for i in range(3)]
+    plant = BatchAnalyticPlant([t.params for t in trials], [t.scenario for t in trials],
+                               np.array([t.x0 for t in trials]), spec.run["dt"])
+    ctrl = make_batch_controller(spec.configs["smc-sat"], 3)
+    rows = []
+    for k in range(500):
+        x = plant.state()
+        rows.append(np.stack(x, axis=1))
+        plant.step(ctrl(k * spec.run["dt"], *x), k)
+    for j, tr in enumerate(trials):
+        ref = single_run(spec, "smc-sat", tr)
+        assert np.array_equal(np.array(rows)[:, j, :], ref.x[:500])
+
+
+def test_sine_and_cosine_of_numpy_are_those_of_math():
+    # the batched model relies on it for bit-for-bit stages (numpy 2.x evaluates float64 sin/cos with libm)
+    x = np.random.default_rng(0).uniform(-20, 20, 20000)
+    assert np.array_equal(np.sin(x), [math.sin(v) for v in x])
+    assert np.array_equal(np.cos(x), [math.cos(v) for v in x])
+
+
+def test_a_diverging_trial_leaves_the_batch_and_never_changes_the_others():
+    spec = load_spec(None, controllers=["iansmc"], n=6, seed=1,
+                     sets=["scenario=matched", "duration=2.0", 'randomize.theta0={dist="choice",values=[0.05,1.4]}'])
+    trials = [spec.trial(i) for i in range(6)]
+    falls = [t.x0[2] == 1.4 for t in trials]
+    assert any(falls) and not all(falls)
+    mixed = run_trials(spec, "iansmc", trials)
+    alone = run_trials(spec, "iansmc", [t for t, f in zip(trials, falls) if not f])
+    assert [m for m, f in zip(mixed, falls) if not f] == alone  # bit for bit
+    for tr, m, f in zip(trials, mixed, falls):
+        if f:
+            assert m["diverged"] and m["t_fail"] < 2.0
+            _assert_close(m, single_run(spec, "iansmc", tr).metrics, 1e-12)  # late max of the cut run included
+
+
+def test_mujoco_batch_without_disturbance_equals_single_runs():
+    spec = _random_spec("mujoco", "none", 2.0, ("smc-sat", "iansmc", "nnsmc"), n=3)
+    trials = [spec.trial(i) for i in range(spec.n)]
+    for c in spec.controllers:
+        for tr, b in zip(trials, run_trials(spec, c, trials)):
+            _assert_close(b, single_run(spec, c, tr).metrics, 1e-12)
+
+
+def test_mujoco_batch_steps_the_single_run_model_bit_for_bit():
+    # the batch's lean model (no floor texture) and mujoco.batch give MujocoPlant's trajectory exactly
+    from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
+
+    spec = _random_spec("mujoco", "none", 0.3, ("smc-sat",), n=3)
+    trials = [spec.trial(i) for i in range(3)]
+    plant = BatchMujocoPlant([t.params for t in trials], [t.scenario for t in trials],
+                             np.array([t.x0 for t in trials]), spec.run["dt"])
+    ctrl = make_batch_controller(spec.configs["smc-sat"], 3)
+    rows = []
+    for k in range(300):
+        x = plant.state()
+        rows.append(np.stack(x, axis=1))
+        plant.step(ctrl(k * spec.run["dt"], *x), k)
+    for j, tr in enumerate(trials):
+        assert np.array_equal(np.array(rows)[:, j, :], single_run(spec, "smc-sat", tr).x[:300])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["matched", "unmatched"])
+def test_mujoco_batch_with_disturbances_is_within_its_tolerance(scenario):
+    spec = _random_spec("mujoco", scenario, 5.0, ("smc-sat", "iansmc", "nnsmc"), n=3)
+    trials = [spec.trial(i) for i in range(spec.n)]
+    for c in spec.controllers:
+        for tr, b in zip(trials, run_trials(spec, c, trials)):
+            single = single_run(spec, c, tr).metrics
+            assert max_relative_difference(b, single) < 1e-4, (c, tr.index)
+
+
+def test_every_batched_controller_has_the_scalar_signature():
+    assert set(ALL) <= set(BATCHED)
+
+
+# --- the command line: sweep, replay, report ------------------------------------------
+def test_sweep_replay_and_report(run_cli, tmp_path):
+    out = tmp_path / "sw"
+    status, o, e = run_cli("sweep", "--spec", spec_file(tmp_path), "--workers", "1", "--out", out)
+    assert status == 0, e
+    assert "trial/s" in e  # the progress bar shows the rate and an ETA
+    import pandas as pd
+
+    df = pd.read_parquet(out / "results.parquet")
+    assert len(df) == 24 and list(df.controller.unique()) == ["smc-sat", "nnsmc"]
+    assert df.groupby("controller")["index"].apply(list).to_dict() == {c: list(range(12)) for c in ("smc-sat", "nnsmc")}
+    assert {"M", "theta0", "d2_phase", *METRIC_KEYS, "reason", "success", "failure", "seed"} <= set(df.columns)
+    assert sorted(p.name for p in (out / "parts").iterdir())[:2] == ["nnsmc.000000.parquet", "nnsmc.000001.parquet"]
+    # 1 s runs do not reach the target: every run fails with its reason
+    assert not df.success.any() and df.failure.str.contains("y_err_late_max").all()
+    # replay one run alone: the batched metrics are the table's row, bit for bit
+    row = df[(df.controller == "nnsmc") & (df["index"] == 5)].iloc[0]
+    status, o, e = run_cli("sweep", "--spec", out / "spec.toml", "--controller", "nnsmc", "--index", "5",
+                           "--out", tmp_path / "replay")
+    assert status == 0, e
+    import json
+
+    batch = json.loads((tmp_path / "replay" / "batch_metrics.json").read_text())
+    for k in METRIC_KEYS:
+        assert batch[k] == (None if row[k] is None or (isinstance(row[k], float) and math.isnan(row[k])) else row[k]), k
+    assert (tmp_path / "replay" / "trajectory.csv").is_file()
+    # report
+    status, o, e = run_cli("sweep-report", out)
+    assert status == 0, e
+    text = (out / "REPORT.md").read_text()
+    assert "Wilson 95 %" in text and "--index" in text and "replay" in text
+    for name in ("success_rate", "metrics", "param_M", "param_theta0", "param_d2_phase"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 5000
+
+
+def test_wilson_interval():
+    lo, hi = wilson(8, 10)
+    assert (lo, hi) == pytest.approx((0.4901625, 0.9433178), abs=1e-6)  # textbook values
+    assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 1.0
+
+
+@pytest.mark.slow
+def test_robustness_section(tmp_path):
+    from nnsmc.sweep.robustness import robustness_section, spec_path
+
+    assert spec_path().is_file()
+    md, figs = robustness_section(tmp_path, n=4, workers=2)
+    for c in ALL:
+        assert f"| {c} |" in md
+    assert all(Path(f).is_file() for f in figs) and "figures/robustness_success.png" in md
+    md2, _ = robustness_section(tmp_path, n=4, workers=2)  # resumes: nothing to run again
+    assert "(0 now, 24 reused)" in md2
+
+
+# --- determinism across executors and interruptions ------------------------------------
+@pytest.mark.slow
+def test_same_table_with_1_worker_2_workers_and_a_dask_cluster(run_cli, tmp_path):
+    spec = spec_file(tmp_path)
+    args = ["sweep", "--spec", spec, "--no-progress", "--set", "duration=0.5"]
+    assert run_cli(*args, "--workers", "1", "--out", tmp_path / "w1")[0] == 0
+    assert run_cli(*args, "--workers", "2", "--out", tmp_path / "w2")[0] == 0
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        status, o, e = run_cli(*args, "--scheduler", cluster.scheduler_address, "--out", tmp_path / "dask")
+        assert status == 0, e
+    ref = table(tmp_path / "w1")
+    assert ref.num_rows == 24
+    assert table(tmp_path / "w2").equals(ref)
+    assert table(tmp_path / "dask").equals(ref)
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_restarts_and_ends_with_the_uninterrupted_table(run_cli, tmp_path):
+    spec = spec_file(tmp_path, SPEC_TOML.replace("n = 12", "n = 48").replace('["smc-sat", "nnsmc"]', '["iansmc"]')
+                     .replace("duration = 1.0", "duration = 2.0"))
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "nnsmc", "sweep", "--spec", str(spec), "--workers", "2", "--no-progress", "--out", str(out)]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    proc = subprocess.Popen(cmd, start_new_session=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "parts").glob("*.parquet"))) < 3:
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    parts = len(list((out / "parts").glob("*.parquet")))
+    assert 3 <= parts < 12, parts
+    rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{parts * 4} found finished" in rerun.stdout
+    assert run_cli("sweep", "--spec", spec, "--workers", "1", "--no-progress", "--out", tmp_path / "whole")[0] == 0
+    assert table(out).equals(table(tmp_path / "whole"))
+
+
+def test_input_error_class():
+    with pytest.raises(InputError):
+        load_spec(None, controllers=["smc-sat"], randomize=["M=uniform"])
