@@ -14,6 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ("run", "--duration", "0.2", "--out", "{d}/out")
+SWEEP = ("sweep", "--spec", "{d}/spec.toml", "--controller", "smc-sat", "--n", "2", "--out", "{d}/out")
 
 CASES = [
     # nnsmc run: names
@@ -73,6 +74,16 @@ CASES = [
     ("render-odd-width", ("render", "{d}/okrun", "--width", "641"), "width = 641 is not allowed"),
     ("render-zero-fps", ("render", "{d}/okrun", "--fps", "0"), "fps = 0.0 is not allowed"),
     ("render-ghost-without-compare", ("render", "{d}/okrun", "--ghost"), "--ghost needs --compare"),
+    # nnsmc sweep (more in tests/test_sweep.py)
+    ("sweep-zero-trials", SWEEP + ("--n", "0"), "n = 0 is not allowed"),
+    ("sweep-unknown-parameter", SWEEP[:2] + ("{d}/unknown-param.toml",) + SWEEP[3:], "unknown parameter 'Q' in [randomize]"),
+    ("sweep-empty-range", SWEEP[:2] + ("{d}/empty-range.toml",) + SWEEP[3:], "empty range"),
+    ("sweep-negative-mass-range", SWEEP[:2] + ("{d}/negative-mass.toml",) + SWEEP[3:], "the range reaches -1, but m must be > 0"),
+    ("sweep-unknown-distribution", SWEEP[:2] + ("{d}/cauchy.toml",) + SWEEP[3:], "unknown distribution 'cauchy'"),
+    ("sweep-unknown-controller", ("sweep", "--spec", "{d}/spec.toml", "--controller", "pid", "--out", "{d}/out"), "unknown controller 'pid'"),
+    ("sweep-unreachable-scheduler", SWEEP + ("--scheduler", "tcp://127.0.0.1:1"), "cannot reach the Dask scheduler"),
+    ("sweep-missing-spec", SWEEP[:2] + ("{d}/missing.toml",) + SWEEP[3:], "spec file not found"),
+    ("sweep-report-not-a-sweep", ("sweep-report", "{d}/full"), "is not a sweep directory"),
 ]
 
 
@@ -83,6 +94,12 @@ def prepared(tmp_path_factory):
     (d / "unknown.toml").write_text('controller = "smc-sat"\nspeed = 3\n')
     (d / "badtype.toml").write_text('[params]\nM = "heavy"\n')
     (d / "notable.toml").write_text('params = 3\n')
+    rnd = '[randomize]\n{} = {{ dist = "{}", low = {}, high = {} }}\n'
+    (d / "spec.toml").write_text(rnd.format("M", "uniform", 16.0, 24.0))
+    (d / "unknown-param.toml").write_text(rnd.format("Q", "uniform", 1.0, 2.0))
+    (d / "empty-range.toml").write_text(rnd.format("M", "uniform", 24.0, 16.0))
+    (d / "negative-mass.toml").write_text(rnd.format("m", "uniform", -1.0, 2.0))
+    (d / "cauchy.toml").write_text(rnd.format("M", "cauchy", 1.0, 2.0))
     (d / "full").mkdir()
     (d / "full" / "mine.txt").write_text("keep me")
     import nnsmc.cli
@@ -107,7 +124,7 @@ def test_bad_input_is_one_line_and_status_2(case_id, argv, expect, prepared, run
 def test_there_are_at_least_25_cases_across_the_commands():
     assert len(CASES) >= 25
     commands = {c[1][0] for c in CASES}
-    assert {"run", "check-surface", "reproduce", "render"} <= commands
+    assert {"run", "check-surface", "reproduce", "render", "sweep"} <= commands
 
 
 def test_docs_table_lists_every_case():
