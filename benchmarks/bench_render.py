@@ -44,14 +44,7 @@ GOAL_WALL = 10.0  # [s] for a 10 s, 30 fps, 640x480 video on 2 cores
 WIDTH, HEIGHT, FPS, SECONDS = 640, 480, 30.0, 10.0
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+from _common import cpu_model
 
 
 def make_run(out: Path) -> None:

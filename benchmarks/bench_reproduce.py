@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import cpu_model
+
 ROOT = Path(__file__).resolve().parents[1]
 MARK = ("<!-- bench_reproduce:start -->", "<!-- bench_reproduce:end -->")
 
@@ -39,7 +41,7 @@ def main() -> None:
     bare = timed(["--no-video", "--no-robustness"])
     full = timed([])
     load1 = os.getloadavg()[0]
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
+    cpu = cpu_model()
     text = "\n".join([
         MARK[0], "## Reproduction (`benchmarks/bench_reproduce.py`)", "",
         f"{time.strftime('%Y-%m-%d')}, {cpu}, {os.cpu_count()} cores, 1-minute load {load0:.2f} before, {load1:.2f} after.", "",

@@ -74,14 +74,7 @@ measured in the same run, not absolute times across runs.
 """
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+from _common import cpu_model
 
 
 def make_cases(n_steps: int) -> list[tuple[str, str, Callable[[], None]]]:

@@ -38,14 +38,7 @@ CONTROLLERS = ("smc-sat", "iansmc", "nnsmc")
 START, END = "<!-- bench_sweep:start -->", "<!-- bench_sweep:end -->"
 
 
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+from _common import cpu_model as cpu_name
 
 
 def mujoco_spec(controller: str, n: int = 256, duration: float = 10.0):
