@@ -14,7 +14,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -50,14 +50,17 @@ def publish(tmp: str | Path, path: str | Path) -> None:
     os.replace(tmp, path)
 
 
-def write_atomic(path: str | Path, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+def write_with(path: str | Path, write: Callable[[str], object]) -> Path:
+    """Have ``write(tmp)`` fill a temporary file beside ``path``, then publish it atomically.
+
+    The one mechanism behind every finished file (text, JSON, parquet, PNG): an
+    interrupted write leaves no file that looks complete.
+    """
     path = Path(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as fh:
-            fh.write(data)
+        write(tmp)
         publish(tmp, path)
     except BaseException:
         try:
@@ -66,6 +69,18 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
             pass
         raise
     return path
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    def write(tmp: str) -> None:
+        if isinstance(data, bytes):
+            Path(tmp).write_bytes(data)
+        else:
+            with open(tmp, "w", encoding="utf-8", newline="") as fh:
+                fh.write(data)
+
+    return write_with(path, write)
 
 
 def _clean(obj: Any) -> Any:

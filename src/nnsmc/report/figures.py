@@ -17,12 +17,15 @@ STYLE = {0.8: "--", 1.2: "-"}
 
 
 def _save(fig, path: Path) -> Path:
+    """Write ``fig`` as a PNG atomically (outputs.write_with) and close it."""
+    from ..outputs import write_with
+
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.part.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
+    return Path(path)
 
 
 def _get(rec: dict, name: str) -> np.ndarray:

@@ -92,13 +92,9 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    plt = _plt()
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.part.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    from ..report.figures import _save as save_figure  # one atomic PNG writer for every report
+
+    return save_figure(fig, path)
 
 
 def plot_success(path: Path, rows: list[dict[str, Any]], title: str) -> Path:
