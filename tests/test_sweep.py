@@ -266,6 +266,32 @@ def test_mujoco_batch_with_disturbances_is_within_its_tolerance(scenario):
             assert max_relative_difference(b, single) < 1e-4, (c, tr.index)
 
 
+def test_mujoco_trials_split_over_threads_give_the_same_bits():
+    # nthread = 2 steps two single-threaded batches in two Python threads (engine.run_trials)
+    spec = _random_spec("mujoco", "unmatched", 1.0, ("iansmc", "nnsmc"), n=5)
+    trials = [spec.trial(i) for i in range(spec.n)]
+    for c in spec.controllers:
+        assert run_trials(spec, c, trials, nthread=2) == run_trials(spec, c, trials, nthread=1)
+
+
+def test_kernels_keep_numpy_semantics_for_bad_values():
+    # a zero determinant or g_S gives inf/NaN (numba's default would raise ZeroDivisionError),
+    # and NaN passes the sign and the clips, so the engine sees a non-finite value and stops the trial
+    from nnsmc.sweep import kernels
+
+    P = np.ones((2, kernels.N_PLANT_COLS))  # ml = inertia = (M+m) inertia = 1: det = 1 - cos^2 = 0 at theta = 0
+    X = np.zeros((4, 2))
+    kernels.rk4_step(P, X, np.zeros(2), 0.0, 1e-3, True, True, True, True)
+    assert not np.isfinite(X).any()
+    assert math.isnan(kernels._sign(math.nan)) and kernels._sign(-0.0) == 0.0 and kernels._sign(-2.0) == -1.0
+    assert math.isnan(kernels._clip(math.nan, -1.0, 1.0)) and kernels._clip(3.0, -1.0, 1.0) == 1.0
+    assert math.isnan(kernels._max(math.nan, 1.0)) and math.isnan(kernels._max(1.0, math.nan))
+    spec = _random_spec("analytic", "none", 0.1, ("smc-sat",), n=2)
+    ctrl = make_batch_controller(spec.configs["smc-sat"], 2)
+    u = ctrl(0.0, np.array([0.0, math.nan]), np.zeros(2), np.zeros(2), np.zeros(2))
+    assert math.isfinite(u[0]) and math.isnan(u[1])
+
+
 def test_every_batched_controller_has_the_scalar_signature():
     assert set(ALL) <= set(BATCHED)
 

@@ -33,6 +33,7 @@ from ..errors import RunFailed
 from ..metrics import METRIC_KEYS
 from .batch_controllers import make_batch_controller
 from .batch_model import BatchAnalyticPlant
+from .kernels import all_finite, state_ok
 from .spec import SweepSpec, Trial, build_spec
 from .streaming import Accumulators, late_start_row
 
@@ -53,10 +54,7 @@ def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float,
 
 
 def _drive(gens: list) -> list[list[dict[str, Any]]]:
-    """Run closed loops round-robin (each yields while its plant steps).  Overlapping two
-    MuJoCo half-batches this way, one stepping in a thread while the other's controllers
-    run, was measured slower than one batch on 2 threads (0.55-0.59 vs 0.71-0.73 of the
-    rollout ceiling), so the sweep drives one loop per chunk."""
+    """Run closed loops round-robin (each yields while its plant steps) to their ends."""
     results: list[Any] = [None] * len(gens)
     live = list(range(len(gens)))
     while live:
@@ -79,7 +77,6 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
     lim = theta_limit if (theta_limit is not None and ctrl.stabilising) else math.inf
     rail_lim = rail if rail is not None else math.inf
     u = np.zeros(n)
-    analytic = plant.name == "analytic"
 
     def finish(sel: Arr, diverged: bool, t_fail: float | None, reasons: Sequence[str | None]) -> None:
         for j, (i, m) in enumerate(zip(sel.tolist(), acc.finish(sel, dt, diverged))):
@@ -98,13 +95,11 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
         for k in range(n_steps + 1):
             t = k * dt
             y, v, th, w = plant.state()
-            s = y + v + th + w
-            # fast test: a NaN or inf in any state makes the sum non-finite, a NaN angle the max;
-            # an overflowing sum of finite values only sends the step to the exact masks below
-            ok = fault is None and math.isfinite(float(s.sum())) and float(np.abs(th).max()) <= lim \
-                and (rail_lim == math.inf or float(np.abs(y).max()) <= rail_lim)
+            # one compiled pass; an overflowing sum of finite values only sends the step to the exact masks
+            ok = fault is None and state_ok(y, v, th, w, lim, rail_lim)
             if not ok:  # the masks, only on the (rare) steps where some trial may fail
-                bad = ~np.isfinite(s)  # s - s != 0: NaN or inf anywhere in x
+                s = y + v + th + w
+                bad = ~np.isfinite(s)  # NaN or inf anywhere in x
                 if fault is not None:
                     bad |= fault[0]
                 fail = bad | ~(np.abs(th) <= lim) | ~(np.abs(y) <= rail_lim)
@@ -123,10 +118,9 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
                         break
                     y, v, th, w = y[keep], v[keep], th[keep], w[keep]
             fault = None
-            trig = (np.sin(th), np.cos(th)) if analytic else None  # shared by the law and RK4's first stage
             if k % control_every == 0:
-                u = ctrl(t, y, v, th, w, trig)
-                if not math.isfinite(float(u.sum())):
+                u = ctrl(t, y, v, th, w)
+                if not all_finite(u):
                     badu = ~np.isfinite(u)
                     if badu.any():
                         sel = np.flatnonzero(badu)
@@ -136,12 +130,11 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
                         if not len(ids):
                             break
                         y, th = y[keep], th[keep]
-                        trig = (trig[0][keep], trig[1][keep]) if trig is not None else None
             acc.confirm(y, th, u)
             if k == n_steps:
                 finish(np.arange(len(ids)), False, None, [None] * len(ids))
                 break
-            plant.step_begin(u, k, trig)
+            plant.step_begin(u, k)
             yield
             plant.step_end()
             fault = plant.fault()
@@ -169,7 +162,23 @@ def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial], nthread: int = 1)
 
 
 def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
-    """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``."""
+    """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``.
+
+    With the MuJoCo plant and ``nthread > 1`` the trials are split into ``nthread``
+    groups, each a single-threaded :class:`mujoco.batch.Batch` stepped in its own
+    Python thread: the groups never wait for each other.  (One batch on ``nthread``
+    threads waits at every step for its slowest thread, and the controllers then ran
+    while all its threads waited.)  MuJoCo's step and the kernels release the GIL,
+    and a trial's result does not depend on its group, so the outcomes are the same
+    bits either way (the tests compare them).
+    """
+    if spec.plant == "mujoco" and nthread > 1 and len(trials) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        groups = [list(g) for g in np.array_split(np.arange(len(trials)), min(nthread, len(trials)))]
+        with ThreadPoolExecutor(len(groups), thread_name_prefix="nnsmc-batch") as pool:
+            parts = list(pool.map(lambda g: run_trials(spec, controller, [trials[i] for i in g], 1), groups))
+        return [r for part in parts for r in part]
     cfg = spec.configs[controller]
     n_steps, dt = cfg.n_steps, spec.run["dt"]
     kw = dict(dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"], rail=spec.run["rail"],

@@ -37,6 +37,7 @@ import numpy as np
 from ..model import CartPoleParams
 from ..scenarios import Scenario
 from .batch_model import BatchScenario, PlantConstants
+from .kernels import mujoco_prepare, time_advanced
 
 Arr = np.ndarray
 
@@ -134,8 +135,9 @@ class BatchMujocoPlant:
         self.qvel[:, 0], self.qvel[:, 1] = x0[:, 1], x0[:, 3]
         b.forward()
         self.scen = BatchScenario(scenarios)
-        z = self.scen._zero
-        self.disturbed = not (z["d2_amp"] and z["fu1_gain"] and z["fu2_gain"])  # d1 is in the gravity
+        sc = self.scen
+        self.disturbed = sc.use_d2 or sc.use_fu1 or sc.use_fu2  # d1 is in the gravity
+        self.yv_prev = np.zeros(n)  # y_dot of the previous step (mujoco_prepare keeps it)
         # the twin's mass matrix: [[M+m, ml cos], [ml cos, J' + m l^2]] with MuJoCo's tiny J' for J = 0
         pc = PlantConstants.of(params)
         self.Mm = pc.M + pc.m
@@ -144,6 +146,7 @@ class BatchMujocoPlant:
         self.ids = np.arange(n, dtype=np.int32)
         self.all = True
         self.last_time = self.time.copy()
+        self._steps = 0
         self.n_warn = self._warning_counts()
         bad = self.n_warn > 0  # MuJoCo warned while computing the initial state
         self._fault = (bad, [self._warnings(int(s)) for s in np.flatnonzero(bad)]) if bad.any() else None
@@ -159,50 +162,36 @@ class BatchMujocoPlant:
         q, v = self.qpos[r].T.copy(), self.qvel[r].T.copy()  # rows contiguous
         return q[0], v[0], q[1], v[1]
 
-    def step(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+    def step(self, u: Arr, k: int) -> None:
         """One step, synchronously."""
-        self.step_begin(u, k, trig)
+        self.step_begin(u, k)
         self.step_end()
 
     def _prepare(self, u: Arr, k: int) -> None:
-        r = self._rows()
-        self.ctrl[r, 0] = u
-        if self.disturbed:
-            q, v = self.qpos[r], self.qvel[r]
-            # evaluated at the step's midpoint: t + dt/2 and the state predicted there
-            # (y_ddot from the last step's change of y_dot), see the module docstring
-            h = 0.5 * self.dt
-            qm = q + h * v  # y and theta half a step on
-            yv = v[:, 0]
-            yv_prev = self.yv_prev if k > 0 else yv
-            yvm = yv + 0.5 * (yv - yv_prev)
-            th = qm[:, 1]
-            a_y, a_th = self.scen.accel(self.time[r] + h, qm[:, 0], yvm, th, with_d1=False)
-            mlc = self.ml * np.cos(th)
-            self.qfrc[r, 0] = self.Mm * a_y + mlc * a_th
-            self.qfrc[r, 1] = mlc * a_y + self.I * a_th
-        if self.disturbed:
-            self.yv_prev = self.qvel[r, 0].copy()
+        sc = self.scen
+        mujoco_prepare(self.ids, self.all, self.qpos, self.qvel, self.ctrl, self.qfrc, self.time, u, self.yv_prev,
+                       k == 0, self.dt, sc.values, self.Mm, self.ml, self.I, self.disturbed, sc.use_fu1, sc.use_d2,
+                       sc.use_fu2)
 
-    def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+    def step_begin(self, u: Arr, k: int) -> None:
         """Write the controls and disturbances and step."""
         self._prepare(u, k)
         self.batch.step(None if self.all else self.ids)
 
     def step_end(self) -> None:
         """Detect the trials MuJoCo reset in the step."""
-        r = self._rows()
         # MuJoCo resets a bad state (time back to 0) and counts a warning.  Every warning
         # a finite control can cause comes with a reset, so time is the per-step test and
         # the counters are read only to name the fault (and every 256 steps, to be sure).
-        t = self.time[r]
-        bad = ~(t > self.last_time[r])
-        self.last_time[r] = t
-        self._steps = getattr(self, "_steps", 0) + 1
-        if bad.any() or self._steps % 256 == 0:
-            counts = self._warning_counts()[r]
-            bad |= counts > self.n_warn[r]
-            self.n_warn[r] = counts
+        bad = np.empty(len(self.ids), dtype=np.bool_)
+        ok = time_advanced(self.ids, self.all, self.time, self.last_time, bad)
+        self._steps += 1
+        if ok and self._steps % 256:
+            return
+        r = self._rows()
+        counts = self._warning_counts()[r]
+        bad |= counts > self.n_warn[r]
+        self.n_warn[r] = counts
         if bad.any():
             sims = (np.arange(len(self.models)) if self.all else self.ids)[bad]
             self._fault = (bad, [self._warnings(int(s)) for s in sims])
@@ -225,8 +214,7 @@ class BatchMujocoPlant:
         self.ids = self.ids[keep]
         self.all = len(self.ids) == len(self.models)
         self.Mm, self.ml, self.I = self.Mm[keep], self.ml[keep], self.I[keep]
-        if hasattr(self, "yv_prev"):
-            self.yv_prev = self.yv_prev[keep]
+        self.yv_prev = self.yv_prev[keep]
         self.scen.take(keep)
 
     def close(self) -> None:

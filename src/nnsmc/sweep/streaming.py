@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..metrics import METRIC_KEYS, SETTLING_BAND
+from .kernels import confirm
 
 Arr = np.ndarray
 
@@ -68,45 +69,18 @@ class Accumulators:
         self.s1 = np.zeros((2, n))
         self.s2 = np.zeros((3, n))
         self.rows = 0  # rows confirmed so far (the same for every active trial)
-        self._bounds()
 
     def take(self, keep: Arr) -> None:
         for name in self.ARRAYS:
             setattr(self, name, getattr(self, name)[keep])
         for name in self.STACKED:
-            setattr(self, name, getattr(self, name)[:, keep])
-        self._bounds()
-
-    def _bounds(self) -> None:
-        ls = self.late_start
-        self._late_lo = int(ls.min()) if ls.size else 0
-        self._late_hi = int(ls.max()) if ls.size else 0
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:, keep]))
 
     def confirm(self, y: Arr, th: Arr, u: Arr) -> None:
-        """Row ``self.rows`` is finite (state and force) for every active trial."""
-        k = self.rows
-        P = self.prev
-        if k >= 1:  # row k-1 is not the last finite row: it enters the sums
-            self.s1 += P[:2]
-            self.s2 += P * P
-            up = P[2]
-            np.maximum(self.u_max, np.abs(up), out=self.u_max)
-            if k >= 2:
-                self.tv += np.abs(up - self.u_prev2)
-            self.u_prev2[...] = up
-        ey = P[0]
-        np.subtract(y, self.yd, out=ey)
-        np.abs(ey, out=ey)
-        np.abs(th, out=P[1])
-        P[2] = u
-        np.maximum(self.theta_max, P[1], out=self.theta_max)
-        if k >= self._late_hi:
-            np.maximum(self.late_max, ey, out=self.late_max)
-        elif k >= self._late_lo:
-            late = k >= self.late_start
-            self.late_max = np.where(late, np.maximum(self.late_max, ey), self.late_max)
-        np.putmask(self.last_out, ey > self.band, k)
-        self.rows = k + 1
+        """Row ``self.rows`` is finite (state and force) for every active trial (one compiled pass)."""
+        confirm(self.rows, y, th, u, self.yd, self.band, self.prev, self.s1, self.s2, self.u_max, self.u_prev2,
+                self.tv, self.theta_max, self.late_max, self.late_start, self.last_out)
+        self.rows += 1
 
     def finish(self, sel: Arr, dt: float, diverged: bool) -> list[dict[str, Any]]:
         """Metric dicts (keys of :data:`nnsmc.metrics.METRIC_KEYS` but ``diverged``, ``t_fail``)

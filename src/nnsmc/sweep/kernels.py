@@ -1,0 +1,360 @@
+"""Compiled per-step kernels of the batched sweep: one call per step does the work of every trial.
+
+Each kernel is a loop over the trials, compiled by numba (``cache=True``: the
+machine code is written once next to this file, later processes load it).
+Looping in compiled code replaces the ~100-150 numpy calls per step that the
+vectorised form needed (each ~1-2 µs whatever the batch size), which was the
+sweep's bound: per MuJoCo step of 256 trials the Python work fell from ~250 µs
+to a few tens (BENCHMARKS.md, docs/sweeps.md §9).
+
+The arithmetic follows the scalar code (:func:`nnsmc.model.terms`,
+:func:`nnsmc.model.rk4_step`, :meth:`nnsmc.surface.Surface.equivalent`, the
+controllers) operation by operation, in the same association order, with
+numba's default (strict IEEE, no fast-math, no contraction into FMA), so a
+trial follows the same floating-point path as alone.  Two known differences
+remain, at the level of rounding: network outputs ``W·phi`` are summed node by
+node, where the scalar controllers call a BLAS dot product; and numpy's
+``exp`` (used by the scalar RBF code) and libm's may differ in the last bit.
+``sin`` and ``cos`` are libm's on both sides.
+
+numpy semantics are kept where they matter for a bad value: ``sign(NaN)`` and
+the clips propagate NaN, so a non-finite force is caught by the engine as
+before.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")  # x / 0 gives inf or NaN, as numpy
+
+# columns of the analytic plant's per-trial parameter matrix (BatchAnalyticPlant.P)
+ML, INERTIA, MM_INERTIA, MLMLG, MMMLG, D1, D2_AMP, D2_OMEGA, D2_PHASE, FU1, FU2 = range(11)
+N_PLANT_COLS = 11
+
+
+@njit(**_JIT)
+def _sign(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return x  # 0.0 (or -0.0) and NaN, as numpy's sign
+
+
+@njit(**_JIT)
+def _clip(x, lo, hi):
+    """``minimum(maximum(x, lo), hi)`` of numpy: NaN passes through."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(**_JIT)
+def _max(a, b):
+    """numpy's ``maximum``: NaN wins."""
+    if a != a or a >= b:
+        return a
+    return b
+
+
+@njit(**_JIT)
+def _terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w):
+    """``(f1, f2, b1, q = -b2)`` of eq. 2-3 (the arithmetic of :func:`nnsmc.model.terms`)."""
+    s = math.sin(th)
+    c = math.cos(th)
+    mlc = ml * c
+    det = mm_inertia - mlc * mlc
+    cent = ml * w * w * s
+    f1 = (inertia * cent - mlmlg * s * c) / det
+    f2 = (mmmlg * s - mlc * cent) / det
+    return f1, f2, inertia / det, mlc / det
+
+
+@njit(**_JIT)
+def _surface(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg, y, v, th, w):
+    """``(S, ueq, g_S)`` of :meth:`nnsmc.surface.Surface.equivalent` for the nominal plant."""
+    f1, f2, b1, q = _terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w)
+    s = a1 * (c1 * (y - yd) + v) + a2 * (c2 * th + w)
+    gs = a1 * b1 - a2 * q  # a1 b1 + a2 b2, bit for bit
+    ueq = -(a1 * (c1 * v + f1) + a2 * (c2 * w + f2)) / gs
+    return s, ueq, gs
+
+
+# --- the analytic plant ----------------------------------------------------------------
+@njit(**_JIT)
+def _accel(P, i, t, y, yv, th, use_fu1, use_d2, use_fu2):
+    """:meth:`nnsmc.scenarios.Scenario.accel`; a term whose gain is zero in every trial is left out
+    (adding an exact zero changes nothing for a finite state)."""
+    a_y = P[i, D1]
+    if use_fu1:
+        a_y = P[i, D1] + P[i, FU1] * y * math.cos(y)
+    a_th = 0.0
+    if use_d2:
+        a_th = P[i, D2_AMP] * math.sin(P[i, D2_OMEGA] * t + P[i, D2_PHASE])
+    if use_fu2:
+        a_th = a_th + P[i, FU2] * th * math.cos(yv)
+    return a_y, a_th
+
+
+@njit(**_JIT)
+def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2):
+    """One classical RK4 step of eq. 14 for every trial, in place (:func:`nnsmc.model.rk4_step`).
+
+    ``P`` (N, 11) per-trial constants (columns ``ML`` ...), ``X`` (4, N) the state
+    ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``.
+    """
+    h2 = 0.5 * dt
+    k6 = dt / 6.0
+    for i in range(X.shape[1]):
+        ml, inr, mmi, mlg, mmg = P[i, ML], P[i, INERTIA], P[i, MM_INERTIA], P[i, MLMLG], P[i, MMMLG]
+        y, v, th, w, ui = X[0, i], X[1, i], X[2, i], X[3, i], u[i]
+        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th, w)
+        a1 = f1 + b1 * ui
+        b1_ = f2 - q * ui
+        if active:
+            ay, ath = _accel(P, i, t, y, v, th, use_fu1, use_d2, use_fu2)
+            a1 = a1 + ay
+            b1_ = b1_ + ath
+        v2, th2, w2 = v + h2 * a1, th + h2 * w, w + h2 * b1_
+        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th2, w2)
+        a2 = f1 + b1 * ui
+        b2_ = f2 - q * ui
+        if active:
+            ay, ath = _accel(P, i, t + h2, y + h2 * v, v2, th2, use_fu1, use_d2, use_fu2)
+            a2 = a2 + ay
+            b2_ = b2_ + ath
+        v3, th3, w3 = v + h2 * a2, th + h2 * w2, w + h2 * b2_
+        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th3, w3)
+        a3 = f1 + b1 * ui
+        b3_ = f2 - q * ui
+        if active:
+            ay, ath = _accel(P, i, t + h2, y + h2 * v2, v3, th3, use_fu1, use_d2, use_fu2)
+            a3 = a3 + ay
+            b3_ = b3_ + ath
+        v4, th4, w4 = v + dt * a3, th + dt * w3, w + dt * b3_
+        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th4, w4)
+        a4 = f1 + b1 * ui
+        b4_ = f2 - q * ui
+        if active:
+            ay, ath = _accel(P, i, t + dt, y + dt * v3, v4, th4, use_fu1, use_d2, use_fu2)
+            a4 = a4 + ay
+            b4_ = b4_ + ath
+        X[0, i] = y + k6 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        X[1, i] = v + k6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        X[2, i] = th + k6 * (w + 2.0 * w2 + 2.0 * w3 + w4)
+        X[3, i] = w + k6 * (b1_ + 2.0 * b2_ + 2.0 * b3_ + b4_)
+
+
+@njit(**_JIT)
+def state_ok(y, v, th, w, th_lim, rail):
+    """True when every trial is finite with ``|theta| <= th_lim`` and ``|y| <= rail``."""
+    for i in range(y.shape[0]):
+        if not (math.isfinite(y[i] + v[i] + th[i] + w[i]) and abs(th[i]) <= th_lim and abs(y[i]) <= rail):
+            return False
+    return True
+
+
+@njit(**_JIT)
+def all_finite(u):
+    for i in range(u.shape[0]):
+        if not math.isfinite(u[i]):
+            return False
+    return True
+
+
+# --- the MuJoCo batch's disturbances -----------------------------------------------------
+@njit(**_JIT)
+def mujoco_prepare(ids, every, qpos, qvel, ctrl, qfrc, time, u, yv_prev, first, dt, S, Mm, ml, inertia,
+                   disturbed, use_fu1, use_d2, use_fu2):
+    """Write the forces and, if ``disturbed``, the step's disturbance of every active simulation.
+
+    Rows ``ids[j]`` of the batch's bound arrays (all rows ``j`` if ``every``).
+    The disturbance is evaluated at the step's midpoint (docs in
+    :mod:`nnsmc.sweep.mujoco_batch`) and written to ``qfrc_applied`` as
+    ``M(q) a``; ``S`` (N, 6) holds ``d1 .. fu2_gain`` (d1 is the gravity, unused here).
+    ``yv_prev`` takes this step's ``y_dot`` for the next one.
+    """
+    h = 0.5 * dt
+    for j in range(u.shape[0]):
+        r = j if every else ids[j]
+        ctrl[r, 0] = u[j]
+        if disturbed:
+            y, th = qpos[r, 0], qpos[r, 1]
+            yv, thv = qvel[r, 0], qvel[r, 1]
+            ym = y + h * yv  # y and theta half a step on
+            thm = th + h * thv
+            yp = yv if first else yv_prev[j]
+            yvm = yv + 0.5 * (yv - yp)
+            a_y = 0.0
+            if use_fu1:
+                a_y = 0.0 + S[j, 4] * ym * math.cos(ym)
+            a_th = 0.0
+            if use_d2:
+                a_th = S[j, 1] * math.sin(S[j, 2] * (time[r] + h) + S[j, 3])
+            if use_fu2:
+                a_th = a_th + S[j, 5] * thm * math.cos(yvm)
+            mlc = ml[j] * math.cos(thm)
+            qfrc[r, 0] = Mm[j] * a_y + mlc * a_th
+            qfrc[r, 1] = mlc * a_y + inertia[j] * a_th
+            yv_prev[j] = yv
+
+
+# --- controllers ----------------------------------------------------------------------
+@njit(**_JIT)
+def smc(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, out):
+    """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none).
+
+    ``sc = (c1, c2, alpha1, alpha2, yd)``, ``pc`` the nominal plant's 5 constants.
+    """
+    for i in range(y.shape[0]):
+        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                              y[i], v[i], th[i], w[i])
+        sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
+        out[i] = _clip(ueq + neg_eta * sw / gs, -u_max, u_max)
+
+
+@njit(**_JIT)
+def iansmc(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
+           W, m, sigma, out):
+    """eq. 18-22 with the explicit-Euler adaptation of eq. 29; ``W``, ``m``, ``sigma`` (N, k) in place."""
+    k = W.shape[1]
+    phi_now = np.empty(k)
+    for i in range(y.shape[0]):
+        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                              y[i], v[i], th[i], w[i])
+        psi = 0.0
+        for j in range(k):
+            diff = s - m[i, j]
+            p = math.exp(-diff * diff / (sigma[i, j] * sigma[i, j]))
+            phi_now[j] = p
+            psi = W[i, j] * p if j == 0 else psi + W[i, j] * p
+        sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
+        u = ueq - psi / gs + neg_eta * sw / gs
+        g = sign_dt * s
+        for j in range(k):  # every update from the old W, m, sigma (as the scalar law)
+            diff = s - m[i, j]
+            sg = sigma[i, j]
+            w2 = sg * sg
+            p = phi_now[j]
+            wold = W[i, j]
+            W[i, j] = wold + g * eta1 * p
+            if eta2 != 0.0:
+                m[i, j] = m[i, j] + g * eta2 * wold * (p * 2.0 * diff / w2)
+            if eta3 != 0.0:
+                sigma[i, j] = _max(sg + g * eta3 * wold * (p * 2.0 * diff * diff / (w2 * sg)), sigma_min)
+        out[i] = _clip(u, -u_max, u_max)
+
+
+@njit(**_JIT)
+def nnsmc(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
+          W, prev_s, prev_u, prev_gs, prev_phi, prev_pp, out):
+    """eq. 32-36 with the NLMS rule of docs/design.md §6; ``W``, ``prev_phi`` (N, k) and the
+    previous step's ``S``, ``u``, ``g_S``, ``phi·phi`` (N,) in place."""
+    k = W.shape[1]
+    phi_now = np.empty(k)
+    for i in range(y.shape[0]):
+        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                              y[i], v[i], th[i], w[i])
+        z0, z1, z2 = v[i] * scale[0], th[i] * scale[1], w[i] * scale[2]
+        for j in range(k):
+            d0 = z0 - centres[j, 0]
+            d1 = z1 - centres[j, 1]
+            d2 = z2 - centres[j, 2]
+            phi_now[j] = math.exp(-(d0 * d0 + d1 * d1 + d2 * d2) / w2[j])
+        sgn = 1.0 if gs > 0 else -1.0
+        sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
+        usw = neg_K * sw * sgn
+        if started:
+            target = prev_u[i] - (s - prev_s[i]) / (dt * prev_gs[i])
+            acc = W[i, 0] * prev_phi[i, 0]
+            for j in range(1, k):
+                acc = acc + W[i, j] * prev_phi[i, j]
+            gain = gamma * (target - acc) / (prev_pp[i] + 1e-9)
+            for j in range(k):
+                W[i, j] = W[i, j] + gain * prev_phi[i, j]
+        acc = W[i, 0] * phi_now[0]
+        pp = phi_now[0] * phi_now[0]
+        for j in range(1, k):
+            acc = acc + W[i, j] * phi_now[j]
+            pp = pp + phi_now[j] * phi_now[j]
+        u = acc + usw
+        prev_s[i], prev_u[i], prev_gs[i], prev_pp[i] = s, u, gs, pp
+        for j in range(k):
+            prev_phi[i, j] = phi_now[j]
+        out[i] = u
+
+
+@njit(**_JIT)
+def lqr(K, yd, e_max, y, v, th, w, u_max, out):
+    """``u = -K e`` with the position error clipped to ``e_max`` (inf: none)."""
+    for i in range(y.shape[0]):
+        e0 = y[i] - yd
+        ec = _clip(e0, -e_max, e_max)
+        out[i] = _clip(-(K[0] * ec + K[1] * v[i] + K[2] * th[i] + K[3] * w[i]), -u_max, u_max)
+
+
+@njit(**_JIT)
+def stsmc(sc, pc, y, v, th, w, neg_k1, k2, dt, u_max, wint, out):
+    """Super-twisting on the hierarchical surface; the integrator ``wint`` (N,) in place
+    (held while the force is limited)."""
+    for i in range(y.shape[0]):
+        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                              y[i], v[i], th[i], w[i])
+        sg = _sign(s)
+        wi = wint[i]
+        u_raw = ueq + (neg_k1 * math.sqrt(abs(s)) * sg + wi) / gs
+        u = _clip(u_raw, -u_max, u_max)
+        if u == u_raw:
+            wint[i] = wi - k2 * sg * dt
+        out[i] = u
+
+
+# --- streaming metrics ---------------------------------------------------------------------
+@njit(**_JIT)
+def confirm(k, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out):
+    """Row ``k`` is finite for every active trial: :meth:`nnsmc.sweep.streaming.Accumulators.confirm`."""
+    for i in range(y.shape[0]):
+        if k >= 1:  # row k-1 is not the last finite row: it enters the sums
+            p0, p1, up = prev[0, i], prev[1, i], prev[2, i]
+            s1[0, i] = s1[0, i] + p0
+            s1[1, i] = s1[1, i] + p1
+            s2[0, i] = s2[0, i] + p0 * p0
+            s2[1, i] = s2[1, i] + p1 * p1
+            s2[2, i] = s2[2, i] + up * up
+            u_max[i] = _max(u_max[i], abs(up))
+            if k >= 2:
+                tv[i] = tv[i] + abs(up - u_prev2[i])
+            u_prev2[i] = up
+        ey = abs(y[i] - yd)
+        a = abs(th[i])
+        prev[0, i], prev[1, i], prev[2, i] = ey, a, u[i]
+        theta_max[i] = _max(theta_max[i], a)
+        if k >= late_start[i]:
+            late_max[i] = _max(late_max[i], ey)
+        if ey > band:
+            last_out[i] = k
+
+
+@njit(**_JIT)
+def time_advanced(ids, every, time, last_time, bad):
+    """MuJoCo advanced every active simulation's time (a reset sends it back to 0).
+
+    ``bad[j]`` is set for simulation ``ids[j]`` (row ``j`` if ``every``) whose time did
+    not grow; ``last_time`` takes the new times.  Returns True when none is bad.
+    """
+    ok = True
+    for j in range(bad.shape[0]):
+        r = j if every else ids[j]
+        t = time[r]
+        b = not (t > last_time[r])
+        bad[j] = b
+        if b:
+            ok = False
+        last_time[r] = t
+    return ok
