@@ -7,9 +7,10 @@ For smc-sat, iansmc and nnsmc, measured side by side, in interleaved rounds:
   1 ms), from the same initial states, for 10 s, on 2 threads;
 * **MuJoCo sweep**: ``run_sweep`` of those 256 trials x 10 s (the default
   robustness randomisation on the MuJoCo plant, all of the paper's
-  disturbances), the batch on the same 2 threads; the whole sweep is timed
-  (spec, 256 model compilations, stepping, controllers, part and results files);
-  goal >= 0.8 x the ceiling;
+  disturbances) on the same 2 threads (two single-threaded batches of 128, one
+  per thread); the whole sweep is timed (spec, 256 model compilations,
+  stepping, controllers, part and results files); goal >= 0.8 x the ceiling,
+  the ceiling measured just before and just after it (their mean);
 * **analytic sweep**: ``run_sweep`` of 8192 trials x 10 s on 2 worker processes
   (4 chunks of 2048), timed whole (process start included); goal >= 20 x the MuJoCo
   ceiling for smc-sat and iansmc;
@@ -17,7 +18,7 @@ For smc-sat, iansmc and nnsmc, measured side by side, in interleaved rounds:
   workers); peak resident set of the parent and of the largest worker
   (``getrusage``); goal <= 1 GiB in every process.
 
-Usage: ``python benchmarks/bench_sweep.py [--rounds 3] [--no-write]``.
+Usage: ``python benchmarks/bench_sweep.py [--rounds 5] [--no-write]``.
 """
 
 from __future__ import annotations
@@ -39,6 +40,12 @@ START, END = "<!-- bench_sweep:start -->", "<!-- bench_sweep:end -->"
 
 
 from _common import cpu_model as cpu_name
+
+
+def numba_version() -> str:
+    import numba
+
+    return numba.__version__
 
 
 def mujoco_spec(controller: str, n: int = 256, duration: float = 10.0):
@@ -91,7 +98,7 @@ def rollout_ceiling(spec, nthread: int = 2, block: int = 2000) -> float:
 
 
 def cpu_split(spec, controller: str, steps: int = 500) -> tuple[float, float]:
-    """CPU time per step [s] of (the sweep's Python work for all trials, MuJoCo's batch step on 2 threads).
+    """CPU time per step [s] of (the sweep's Python work for all trials, MuJoCo's batch step), one thread.
 
     The Python work (state reads, checks, controllers, metrics, disturbances) is timed with
     the batch's step replaced by a no-op; the two add up to the sweep's CPU per step, which
@@ -102,12 +109,12 @@ def cpu_split(spec, controller: str, steps: int = 500) -> tuple[float, float]:
     from nnsmc.sweep.streaming import late_start_row
 
     trials = [spec.trial(i) for i in range(spec.n)]
-    plant = make_batch_plant(spec, trials, 2)
+    plant = make_batch_plant(spec, trials, 1)
     t0 = time.process_time()
     for _ in range(steps):
         plant.batch.step(None)
     mj = (time.process_time() - t0) / steps
-    plant = make_batch_plant(spec, trials, 2)
+    plant = make_batch_plant(spec, trials, 1)
     dt = spec.run["dt"]
 
     class NoStep:  # time advances as MuJoCo's would, nothing else
@@ -196,7 +203,7 @@ def memory(plant: str, controller: str, n: int, duration: float) -> dict[str, fl
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--no-write", action="store_true", help="print the section only")
     args = ap.parse_args()
     import mujoco
@@ -207,8 +214,9 @@ def main() -> int:
     for r in range(args.rounds):
         for c in CONTROLLERS:
             ms, an = mujoco_spec(c), analytic_spec(c)
-            ceil = rollout_ceiling(ms)
-            mj = sweep_rate(ms, workers=2)  # one chunk: runs here, the batch on 2 threads
+            before = rollout_ceiling(ms)
+            mj = sweep_rate(ms, workers=2)  # one chunk: runs here, on 2 threads
+            ceil = 0.5 * (before + rollout_ceiling(ms))  # bracketing: the machine's speed drifts
             a = sweep_rate(an, workers=2)
             rows[c]["ceiling"].append(ceil)
             rows[c]["mujoco"].append(mj)
@@ -228,14 +236,15 @@ def main() -> int:
     lines = [START, "## Monte Carlo sweeps (`benchmarks/bench_sweep.py`)", "",
              f"{time.strftime('%Y-%m-%d')}, {cpu_name()}, {os.cpu_count()} cores, 1-minute load average "
              f"{load0:.2f} before and {load1:.2f} after; mujoco {mujoco.__version__}, numpy {np.__version__}, "
-             f"Python {platform.python_version()}.  {args.rounds} interleaved rounds (ceiling, MuJoCo sweep, analytic "
-             "sweep, per controller); each ratio is the median over rounds of the ratio within a round.", "",
+             f"Python {platform.python_version()}, numba {numba_version()}.  {args.rounds} interleaved rounds (ceiling, MuJoCo "
+             "sweep, ceiling again, analytic sweep, per controller); each ratio is the median over rounds of the ratio "
+             "within a round, against the mean of the two ceilings around the MuJoCo sweep.", "",
              "Workload: the default robustness randomisation (masses ±20 %, length ±10 %, θ0 ±0.3 rad, all of the "
              "paper's disturbances with a random d2 phase), RK4 at 1 ms, 10 s per trial.  **Ceiling**: "
              "`mujoco.rollout` replaying open-loop steps of the same 256 models (one per sampled plant) from the same "
              "initial states on 2 threads.  **MuJoCo sweep**: `nnsmc sweep --plant mujoco` of those 256 trials "
-             "(one batch on the same 2 threads), timed whole: spec, model compilation, stepping, controllers, "
-             "disturbances, files.  **Analytic sweep**: 8192 trials on 2 worker processes (4 chunks of 2048), timed "
+             "(one chunk; two single-threaded `mujoco.batch` batches of 128, one per thread), timed whole: spec, "
+             "model compilation, stepping, controllers, disturbances, files.  **Analytic sweep**: 8192 trials on 2 worker processes (4 chunks of 2048), timed "
              "whole including process start.  Peak memory is each process's own VmHWM.", "",
              "| controller | MuJoCo ceiling [trial-steps/s] | MuJoCo sweep [trial-steps/s] | sweep / ceiling (goal ≥ 0.8) | "
              "analytic sweep [trial-steps/s] | analytic / ceiling (goal ≥ 20 for smc-sat, iansmc) |",
@@ -250,15 +259,15 @@ def main() -> int:
         goal_a = goal_a if c != "nnsmc" else "(no goal)"
         lines.append(f"| {c} | {med(d['ceiling']):.3g} | {med(d['mujoco']):.3g} | **{rm:.2f}** "
                      f"({'met' if rm >= 0.8 else 'not met'}) | {med(d['analytic']):.3g} | **{ra:.1f}** {goal_a} |")
-    lines += ["", "Where the MuJoCo sweep's time goes, in CPU time per step of the 256 trials (less disturbed by "
-              "other processes than the wall-clock ratios above; medians): the sweep's own Python work runs while "
-              "the batch's 2 threads wait, so on an idle machine the ratio would be about "
-              "(MuJoCo / 2) / (MuJoCo / 2 + Python).", "",
-              "| controller | Python work per step [µs] | MuJoCo batch step, CPU of both threads [µs] | idle-machine estimate of sweep / ceiling |",
+    lines += ["", "Where the MuJoCo sweep's time goes, in CPU time per step of all 256 trials on one thread (less "
+              "disturbed by other processes than the wall-clock ratios above; medians).  Each thread steps its own "
+              "batch and then runs its trials' compiled kernels, so the cores are busy with MuJoCo for about "
+              "MuJoCo / (MuJoCo + Python) of the time.", "",
+              "| controller | Python work per step [µs] | MuJoCo batch step [µs] | MuJoCo / (MuJoCo + Python) |",
               "|---|---:|---:|---:|"]
     for c in CONTROLLERS:
         py, mjc = med(rows[c]["py"]) * 1e6, med(rows[c]["mj"]) * 1e6
-        lines.append(f"| {c} | {py:.0f} | {mjc:.0f} | {mjc / 2 / (mjc / 2 + py):.2f} |")
+        lines.append(f"| {c} | {py:.0f} | {mjc:.0f} | {mjc / (mjc + py):.2f} |")
     lines += ["", "| 10 000-trial sweep, 2 workers | duration | wall [s] | peak RSS parent [MiB] | peak RSS largest worker [MiB] | goal ≤ 1024 MiB |",
               "|---|---|---:|---:|---:|---|"]
     for plant, (c, dur) in (("analytic", ("nnsmc", 5.0)), ("mujoco", ("smc-sat", 0.2))):
@@ -266,9 +275,11 @@ def main() -> int:
         ok = "met" if max(m["parent"], m["worker"]) <= 1024 else "not met"
         lines.append(f"| {plant}, {c} | {dur:g} s | {m['seconds']:.1f} | {m['parent']:.0f} | {m['worker']:.0f} | {ok} |")
     lines += ["", "Metrics are streamed (a few numbers per trial), so memory does not grow with the duration; a chunk "
-              "holds its trials' state, controllers and, for MuJoCo, its 256 models.  nnsmc's bound is its network: "
-              "27 Gaussian nodes per trial, i.e. an exp and three 27-term dot products per trial and step on "
-              "(27, N) arrays, several times the work of the whole RK4 step.", END]
+              "holds its trials' state, controllers and, for MuJoCo, its 256 models.  The analytic step is bound by "
+              "libm: with all of the paper's disturbances one RK4 step evaluates 19 sin/cos per trial (~9 ns each), "
+              "smc-sat's law 2 more and iansmc's 2 plus one exp per RBF node; nnsmc's bound is its network, 27 "
+              "Gaussian nodes, i.e. 27 exp and three 27-term dot products per trial and step, more than the whole "
+              "RK4 step.", END]
     section = "\n".join(lines)
     print(section)
     if not args.no_write:

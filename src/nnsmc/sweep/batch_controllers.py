@@ -9,7 +9,8 @@ state: the adaptive RBF network of ``iansmc`` (weights ``W``, centres ``m``,
 widths ``sigma``, shape ``(N, k)``), the NLMS weights and the previous step of
 ``nnsmc``, the integrator of ``stsmc``.
 
-``__call__(t, y, y_dot, theta, theta_dot)`` returns the forces of the active
+``__call__(t, y, y_dot, theta, theta_dot, trig=None)`` (``trig``: sin and cos of
+``theta`` if already computed, :func:`trig_of`) returns the forces of the active
 trials and advances the internal state exactly where the scalar ``__call__``
 does, in one call of a compiled kernel (:mod:`nnsmc.sweep.kernels`, which
 says what differs from the scalar arithmetic: rounding only); ``take(keep)``
@@ -51,8 +52,16 @@ class BatchController:
             if isinstance(v, np.ndarray):
                 setattr(self, name, np.ascontiguousarray(v[keep]))
 
-    def __call__(self, t: float, y: Arr, v: Arr, th: Arr, w: Arr) -> Arr:  # pragma: no cover - abstract
+    def __call__(self, t: float, y: Arr, v: Arr, th: Arr, w: Arr,
+                 trig: tuple[Arr, Arr] | None = None) -> Arr:  # pragma: no cover - abstract
         raise NotImplementedError
+
+
+def trig_of(th: Arr) -> tuple[Arr, Arr]:
+    """``(sin th, cos th)``, computed once per step and shared by the law and the plant."""
+    S, C = np.empty(len(th)), np.empty(len(th))
+    kernels.sincos(th, S, C)
+    return S, C
 
 
 def _u_max(u_max: float | None) -> float:
@@ -77,14 +86,14 @@ class _SurfaceLaw(BatchController):
 class BatchNone(BatchController):
     name = "none"
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         return np.zeros_like(y)
 
 
 class BatchSine(BatchController):
     name = "sine"
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         c = self.scalar
         return np.full_like(y, c._a * math.sin(c._w * t))
 
@@ -100,9 +109,9 @@ class BatchSMC(_SurfaceLaw):
         self.neg_eta = -float(c.eta)
         self.u_max = _u_max(c.limit.u_max)
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         out = np.empty(len(y))
-        kernels.smc(self.sc, self.pc, y, v, th, w, self.neg_eta, self.phi, self.use_sign, self.u_max, out)
+        kernels.smc(self.sc, self.pc, y, v, th, w, *(trig or trig_of(th)), self.neg_eta, self.phi, self.use_sign, self.u_max, out)
         return out
 
 
@@ -125,9 +134,9 @@ class BatchIANSMC(_SurfaceLaw):
         self.m = np.repeat(np.asarray(c.m, dtype=float)[None, :], n, axis=0)
         self.sigma = np.repeat(np.asarray(c.sigma, dtype=float)[None, :], n, axis=0)
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         out = np.empty(len(y))
-        kernels.iansmc(self.sc, self.pc, y, v, th, w, self.neg_eta, self.phi, self.use_sign, self.u_max,
+        kernels.iansmc(self.sc, self.pc, y, v, th, w, *(trig or trig_of(th)), self.neg_eta, self.phi, self.use_sign, self.u_max,
                        self.eta1, self.eta2, self.eta3, self.sign_dt, self.sigma_min,
                        self.W, self.m, self.sigma, out)
         return out
@@ -153,9 +162,9 @@ class BatchNNSMC(_SurfaceLaw):
         self.prev_s, self.prev_u, self.prev_gs, self.prev_pp = (np.zeros(n) for _ in range(4))
         self.prev_phi = np.zeros((n, k))
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         out = np.empty(len(y))
-        kernels.nnsmc(self.sc, self.pc, y, v, th, w, self.neg_K, self.phi, self.use_sign, float(self.dt),
+        kernels.nnsmc(self.sc, self.pc, y, v, th, w, *(trig or trig_of(th)), self.neg_K, self.phi, self.use_sign, float(self.dt),
                       self.gamma, self.scale, self.centres, self.w2, self.started,
                       self.W, self.prev_s, self.prev_u, self.prev_gs, self.prev_phi, self.prev_pp, out)
         self.started = True
@@ -174,7 +183,7 @@ class BatchLQR(BatchController):
         self.e_max = float(c.e_max)
         self.u_max = _u_max(c.limit.u_max)
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         out = np.empty(len(y))
         kernels.lqr(self.k, float(self.yd), self.e_max, y, v, th, w, self.u_max, out)
         return out
@@ -194,9 +203,9 @@ class BatchSTSMC(_SurfaceLaw):
         self.u_max = _u_max(c.limit.u_max)
         self.wint = np.zeros(n)
 
-    def __call__(self, t, y, v, th, w):
+    def __call__(self, t, y, v, th, w, trig=None):
         out = np.empty(len(y))
-        kernels.stsmc(self.sc, self.pc, y, v, th, w, self.neg_k1, self.k2, float(self.dt), self.u_max,
+        kernels.stsmc(self.sc, self.pc, y, v, th, w, *(trig or trig_of(th)), self.neg_k1, self.k2, float(self.dt), self.u_max,
                       self.wint, out)
         return out
 

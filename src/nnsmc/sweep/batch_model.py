@@ -110,12 +110,16 @@ class BatchAnalyticPlant:
         X = self.X
         return X[0], X[1], X[2], X[3]
 
-    def step(self, u: Arr, k: int) -> None:
-        sc = self.scen
-        self._kernel(self.P, self.X, u, k * self.dt, self.dt, sc.active, sc.use_fu1, sc.use_d2, sc.use_fu2)
+    def step(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+        """One RK4 step; ``trig`` = (sin, cos) of the current angles if already computed."""
+        from .batch_controllers import trig_of
 
-    def step_begin(self, u: Arr, k: int) -> None:
-        self.step(u, k)
+        sc = self.scen
+        S, C = trig if trig is not None else trig_of(self.X[2])
+        self._kernel(self.P, self.X, u, k * self.dt, self.dt, sc.active, sc.use_fu1, sc.use_d2, sc.use_fu2, S, C)
+
+    def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+        self.step(u, k, trig)
 
     def step_end(self) -> None:
         pass

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import RunFailed
 from ..metrics import METRIC_KEYS
-from .batch_controllers import make_batch_controller
+from .batch_controllers import make_batch_controller, trig_of
 from .batch_model import BatchAnalyticPlant
 from .kernels import all_finite, state_ok
 from .spec import SweepSpec, Trial, build_spec
@@ -118,8 +118,9 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
                         break
                     y, v, th, w = y[keep], v[keep], th[keep], w[keep]
             fault = None
+            trig = trig_of(th)  # shared by the law and the analytic plant's first RK4 stage
             if k % control_every == 0:
-                u = ctrl(t, y, v, th, w)
+                u = ctrl(t, y, v, th, w, trig)
                 if not all_finite(u):
                     badu = ~np.isfinite(u)
                     if badu.any():
@@ -130,11 +131,12 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
                         if not len(ids):
                             break
                         y, th = y[keep], th[keep]
+                        trig = (trig[0][keep], trig[1][keep])
             acc.confirm(y, th, u)
             if k == n_steps:
                 finish(np.arange(len(ids)), False, None, [None] * len(ids))
                 break
-            plant.step_begin(u, k)
+            plant.step_begin(u, k, trig)
             yield
             plant.step_end()
             fault = plant.fault()

@@ -66,8 +66,12 @@ def _max(a, b):
 @njit(**_JIT)
 def _terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w):
     """``(f1, f2, b1, q = -b2)`` of eq. 2-3 (the arithmetic of :func:`nnsmc.model.terms`)."""
-    s = math.sin(th)
-    c = math.cos(th)
+    return _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, math.sin(th), math.cos(th), w)
+
+
+@njit(**_JIT)
+def _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, s, c, w):
+    """:func:`_terms` with ``s = sin(theta)`` and ``c = cos(theta)`` given."""
     mlc = ml * c
     det = mm_inertia - mlc * mlc
     cent = ml * w * w * s
@@ -77,9 +81,10 @@ def _terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w):
 
 
 @njit(**_JIT)
-def _surface(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg, y, v, th, w):
-    """``(S, ueq, g_S)`` of :meth:`nnsmc.surface.Surface.equivalent` for the nominal plant."""
-    f1, f2, b1, q = _terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w)
+def _surface(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg, y, v, th, w, sn, cs):
+    """``(S, ueq, g_S)`` of :meth:`nnsmc.surface.Surface.equivalent` for the nominal plant
+    (``sn``, ``cs``: sin and cos of ``th``)."""
+    f1, f2, b1, q = _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, sn, cs, w)
     s = a1 * (c1 * (y - yd) + v) + a2 * (c2 * th + w)
     gs = a1 * b1 - a2 * q  # a1 b1 + a2 b2, bit for bit
     ueq = -(a1 * (c1 * v + f1) + a2 * (c2 * w + f2)) / gs
@@ -103,18 +108,19 @@ def _accel(P, i, t, y, yv, th, use_fu1, use_d2, use_fu2):
 
 
 @njit(**_JIT)
-def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2):
+def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, S, C):
     """One classical RK4 step of eq. 14 for every trial, in place (:func:`nnsmc.model.rk4_step`).
 
     ``P`` (N, 11) per-trial constants (columns ``ML`` ...), ``X`` (4, N) the state
-    ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``.
+    ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``,
+    ``S`` and ``C`` sin and cos of ``theta`` (the first stage's, shared with the law).
     """
     h2 = 0.5 * dt
     k6 = dt / 6.0
     for i in range(X.shape[1]):
         ml, inr, mmi, mlg, mmg = P[i, ML], P[i, INERTIA], P[i, MM_INERTIA], P[i, MLMLG], P[i, MMMLG]
         y, v, th, w, ui = X[0, i], X[1, i], X[2, i], X[3, i], u[i]
-        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th, w)
+        f1, f2, b1, q = _terms_sc(ml, inr, mmi, mlg, mmg, S[i], C[i], w)
         a1 = f1 + b1 * ui
         b1_ = f2 - q * ui
         if active:
@@ -149,6 +155,14 @@ def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2):
         X[1, i] = v + k6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         X[2, i] = th + k6 * (w + 2.0 * w2 + 2.0 * w3 + w4)
         X[3, i] = w + k6 * (b1_ + 2.0 * b2_ + 2.0 * b3_ + b4_)
+
+
+@njit(**_JIT)
+def sincos(th, S, C):
+    """``S = sin(th)``, ``C = cos(th)`` (libm's, as :mod:`math` and numpy's)."""
+    for i in range(th.shape[0]):
+        S[i] = math.sin(th[i])
+        C[i] = math.cos(th[i])
 
 
 @njit(**_JIT)
@@ -207,27 +221,28 @@ def mujoco_prepare(ids, every, qpos, qvel, ctrl, qfrc, time, u, yv_prev, first, 
 
 # --- controllers ----------------------------------------------------------------------
 @njit(**_JIT)
-def smc(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, out):
+def smc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, out):
     """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none).
 
-    ``sc = (c1, c2, alpha1, alpha2, yd)``, ``pc`` the nominal plant's 5 constants.
+    ``sc = (c1, c2, alpha1, alpha2, yd)``, ``pc`` the nominal plant's 5 constants, ``S`` and
+    ``C`` sin and cos of ``th`` (:func:`sincos`; the analytic plant's first RK4 stage reuses them).
     """
     for i in range(y.shape[0]):
         s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i])
+                              y[i], v[i], th[i], w[i], S[i], C[i])
         sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
         out[i] = _clip(ueq + neg_eta * sw / gs, -u_max, u_max)
 
 
 @njit(**_JIT)
-def iansmc(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
+def iansmc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
            W, m, sigma, out):
     """eq. 18-22 with the explicit-Euler adaptation of eq. 29; ``W``, ``m``, ``sigma`` (N, k) in place."""
     k = W.shape[1]
     phi_now = np.empty(k)
     for i in range(y.shape[0]):
         s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i])
+                              y[i], v[i], th[i], w[i], S[i], C[i])
         psi = 0.0
         for j in range(k):
             diff = s - m[i, j]
@@ -252,7 +267,7 @@ def iansmc(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3,
 
 
 @njit(**_JIT)
-def nnsmc(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
+def nnsmc(sc, pc, y, v, th, w, S, C, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
           W, prev_s, prev_u, prev_gs, prev_phi, prev_pp, out):
     """eq. 32-36 with the NLMS rule of docs/design.md §6; ``W``, ``prev_phi`` (N, k) and the
     previous step's ``S``, ``u``, ``g_S``, ``phi·phi`` (N,) in place."""
@@ -260,7 +275,7 @@ def nnsmc(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, 
     phi_now = np.empty(k)
     for i in range(y.shape[0]):
         s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i])
+                              y[i], v[i], th[i], w[i], S[i], C[i])
         z0, z1, z2 = v[i] * scale[0], th[i] * scale[1], w[i] * scale[2]
         for j in range(k):
             d0 = z0 - centres[j, 0]
@@ -300,12 +315,12 @@ def lqr(K, yd, e_max, y, v, th, w, u_max, out):
 
 
 @njit(**_JIT)
-def stsmc(sc, pc, y, v, th, w, neg_k1, k2, dt, u_max, wint, out):
+def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out):
     """Super-twisting on the hierarchical surface; the integrator ``wint`` (N,) in place
     (held while the force is limited)."""
     for i in range(y.shape[0]):
         s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i])
+                              y[i], v[i], th[i], w[i], S[i], C[i])
         sg = _sign(s)
         wi = wint[i]
         u_raw = ueq + (neg_k1 * math.sqrt(abs(s)) * sg + wi) / gs

@@ -2,8 +2,10 @@
 
 Each trial's model is compiled by :func:`nnsmc.plants.mujoco_plant.build_model`
 from its true parameters, exactly as ``nnsmc run --plant mujoco`` compiles its
-one model; :class:`mujoco.batch.Batch` (``set_models``) steps them on its C
-thread pool, and the controllers run vectorised between the steps.
+one model; :class:`mujoco.batch.Batch` (``set_models``) steps them, and the
+controllers run between the steps (compiled kernels, :mod:`nnsmc.sweep.kernels`).
+:func:`nnsmc.sweep.engine.run_trials` gives each thread its own single-threaded
+batch.
 
 **Disturbances.**  The single-run plant adds the scenario's accelerations
 through ``mjcb_passive``, which MuJoCo calls at every RK4 stage with the stage's
@@ -162,8 +164,8 @@ class BatchMujocoPlant:
         q, v = self.qpos[r].T.copy(), self.qvel[r].T.copy()  # rows contiguous
         return q[0], v[0], q[1], v[1]
 
-    def step(self, u: Arr, k: int) -> None:
-        """One step, synchronously."""
+    def step(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+        """One step, synchronously (``trig`` is not needed here)."""
         self.step_begin(u, k)
         self.step_end()
 
@@ -173,7 +175,7 @@ class BatchMujocoPlant:
                        k == 0, self.dt, sc.values, self.Mm, self.ml, self.I, self.disturbed, sc.use_fu1, sc.use_d2,
                        sc.use_fu2)
 
-    def step_begin(self, u: Arr, k: int) -> None:
+    def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
         """Write the controls and disturbances and step."""
         self._prepare(u, k)
         self.batch.step(None if self.all else self.ids)
