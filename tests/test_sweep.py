@@ -274,6 +274,23 @@ def test_mujoco_trials_split_over_threads_give_the_same_bits():
         assert run_trials(spec, c, trials, nthread=2) == run_trials(spec, c, trials, nthread=1)
 
 
+def test_the_lean_model_is_complete_when_threads_ask_for_it_at_once(monkeypatch):
+    # the groups of a MuJoCo chunk build their models in threads at the same moment
+    from concurrent.futures import ThreadPoolExecutor
+
+    import mujoco
+
+    from nnsmc.sweep import mujoco_batch
+
+    for _ in range(5):
+        monkeypatch.setattr(mujoco_batch, "_LEAN", None)
+        with ThreadPoolExecutor(4) as pool:
+            paths = list(pool.map(lambda _: mujoco_batch.lean_model_path(), range(4)))
+            sizes = list(pool.map(lambda p: p.stat().st_size, paths))
+        assert len(set(paths)) == 1 and min(sizes) > 0
+        assert mujoco.MjModel.from_xml_path(str(paths[0])).ntex == 0
+
+
 def test_kernels_keep_numpy_semantics_for_bad_values():
     # a zero determinant or g_S gives inf/NaN (numba's default would raise ZeroDivisionError),
     # and NaN passes the sign and the clips, so the engine sees a non-finite value and stops the trial

@@ -31,6 +31,7 @@ plant's rule) fails with the same message as :class:`MujocoPlant`.
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 from typing import Sequence
 
@@ -45,10 +46,11 @@ Arr = np.ndarray
 
 
 _LEAN: Path | None = None
+_LEAN_LOCK = threading.Lock()  # the MuJoCo groups of a chunk build their models in threads at once
 
 
 def lean_model_path() -> Path:
-    """The twin's MJCF without its floor texture, written once per process.
+    """The twin's MJCF without its floor texture, written once per process (thread-safe).
 
     The texture (a 512 x 512 checker, 0.77 MB per compiled model) is the only
     large part of a model and plays no part in the dynamics; without it a
@@ -58,27 +60,30 @@ def lean_model_path() -> Path:
     trajectories bit for bit).
     """
     global _LEAN
-    if _LEAN is not None and _LEAN.is_file():
+    with _LEAN_LOCK:
+        if _LEAN is not None and _LEAN.is_file():
+            return _LEAN
+        import atexit
+        import shutil
+        import tempfile
+        import xml.etree.ElementTree as ET
+
+        from ..plants.mujoco_plant import model_path
+
+        tree = ET.parse(model_path())
+        for asset in tree.getroot().iter("asset"):
+            for tex in list(asset.findall("texture")):
+                asset.remove(tex)
+        for mat in tree.getroot().iter("material"):
+            mat.attrib.pop("texture", None)
+            mat.attrib.pop("texrepeat", None)
+        tmp = Path(tempfile.mkdtemp(prefix="nnsmc-lean-"))
+        atexit.register(shutil.rmtree, tmp, True)
+        path = tmp / "cartpole_lean.xml"
+        tree.write(tmp / "partial.xml")
+        (tmp / "partial.xml").replace(path)  # complete before anyone sees it
+        _LEAN = path
         return _LEAN
-    import atexit
-    import shutil
-    import tempfile
-    import xml.etree.ElementTree as ET
-
-    from ..plants.mujoco_plant import model_path
-
-    tree = ET.parse(model_path())
-    for asset in tree.getroot().iter("asset"):
-        for tex in list(asset.findall("texture")):
-            asset.remove(tex)
-    for mat in tree.getroot().iter("material"):
-        mat.attrib.pop("texture", None)
-        mat.attrib.pop("texrepeat", None)
-    tmp = Path(tempfile.mkdtemp(prefix="nnsmc-lean-"))
-    atexit.register(shutil.rmtree, tmp, True)
-    _LEAN = tmp / "cartpole_lean.xml"
-    tree.write(_LEAN)
-    return _LEAN
 
 
 def release_memory() -> None:
