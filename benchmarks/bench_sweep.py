@@ -209,23 +209,29 @@ def main() -> int:
     import mujoco
 
     load0 = os.getloadavg()[0]
-    rows: dict[str, dict[str, list[float]]] = {c: {"ceiling": [], "mujoco": [], "analytic": [], "py": [], "mj": []}
+    rows: dict[str, dict[str, list[float]]] = {c: {"ceiling": [], "ceiling_a": [], "mujoco": [], "analytic": [],
+                                                   "py": [], "mj": []}
                                                for c in CONTROLLERS}
     for r in range(args.rounds):
         for c in CONTROLLERS:
             ms, an = mujoco_spec(c), analytic_spec(c)
-            before = rollout_ceiling(ms)
+            # each sweep is bracketed by two ceilings (their mean is its reference): the speed of
+            # this shared machine drifts by tens of per cent within minutes
+            c0 = rollout_ceiling(ms)
             mj = sweep_rate(ms, workers=2)  # one chunk: runs here, on 2 threads
-            ceil = 0.5 * (before + rollout_ceiling(ms))  # bracketing: the machine's speed drifts
+            c1 = rollout_ceiling(ms)
             a = sweep_rate(an, workers=2)
+            c2 = rollout_ceiling(ms)
+            ceil, ceil_a = 0.5 * (c0 + c1), 0.5 * (c1 + c2)
             rows[c]["ceiling"].append(ceil)
+            rows[c]["ceiling_a"].append(ceil_a)
             rows[c]["mujoco"].append(mj)
             rows[c]["analytic"].append(a)
             py, mjc = cpu_split(ms, c)
             rows[c]["py"].append(py)
             rows[c]["mj"].append(mjc)
             print(f"round {r + 1} {c}: ceiling {ceil:.4g}, mujoco sweep {mj:.4g} ({mj / ceil:.3f}x), "
-                  f"analytic sweep {a:.4g} ({a / ceil:.1f}x) trial-steps/s", flush=True)
+                  f"analytic sweep {a:.4g} ({a / ceil_a:.1f}x) trial-steps/s", flush=True)
     mem = {"analytic": memory("analytic", "nnsmc", 10_000, 5.0), "mujoco": memory("mujoco", "smc-sat", 10_000, 0.2)}
     print(f"memory: {mem}", flush=True)
     load1 = os.getloadavg()[0]
@@ -237,8 +243,9 @@ def main() -> int:
              f"{time.strftime('%Y-%m-%d')}, {cpu_name()}, {os.cpu_count()} cores, 1-minute load average "
              f"{load0:.2f} before and {load1:.2f} after; mujoco {mujoco.__version__}, numpy {np.__version__}, "
              f"Python {platform.python_version()}, numba {numba_version()}.  {args.rounds} interleaved rounds (ceiling, MuJoCo "
-             "sweep, ceiling again, analytic sweep, per controller); each ratio is the median over rounds of the ratio "
-             "within a round, against the mean of the two ceilings around the MuJoCo sweep.", "",
+             "sweep, ceiling, analytic sweep, ceiling, per controller); each ratio is the median over rounds of the "
+             "ratio within a round, against the mean of the two ceilings measured just before and just after that "
+             "sweep (the table's ceiling column: those around the MuJoCo sweep).", "",
              "Workload: the default robustness randomisation (masses ±20 %, length ±10 %, θ0 ±0.3 rad, all of the "
              "paper's disturbances with a random d2 phase), RK4 at 1 ms, 10 s per trial.  **Ceiling**: "
              "`mujoco.rollout` replaying open-loop steps of the same 256 models (one per sampled plant) from the same "
@@ -253,7 +260,7 @@ def main() -> int:
     for c in CONTROLLERS:
         d = rows[c]
         rm = med([m / ce for m, ce in zip(d["mujoco"], d["ceiling"])])
-        ra = med([a / ce for a, ce in zip(d["analytic"], d["ceiling"])])
+        ra = med([a / ce for a, ce in zip(d["analytic"], d["ceiling_a"])])
         verdict[c] = (rm, ra)
         goal_a = "yes" if ra >= 20 else "no"
         goal_a = goal_a if c != "nnsmc" else "(no goal)"
@@ -276,10 +283,10 @@ def main() -> int:
         lines.append(f"| {plant}, {c} | {dur:g} s | {m['seconds']:.1f} | {m['parent']:.0f} | {m['worker']:.0f} | {ok} |")
     lines += ["", "Metrics are streamed (a few numbers per trial), so memory does not grow with the duration; a chunk "
               "holds its trials' state, controllers and, for MuJoCo, its 256 models.  The analytic step is bound by "
-              "libm: with all of the paper's disturbances one RK4 step evaluates 19 sin/cos per trial (~9 ns each), "
-              "smc-sat's law 2 more and iansmc's 2 plus one exp per RBF node; nnsmc's bound is its network, 27 "
-              "Gaussian nodes, i.e. 27 exp and three 27-term dot products per trial and step, more than the whole "
-              "RK4 step.", END]
+              "libm: with all of the paper's disturbances a trial's step evaluates 19 sin/cos (~9 ns each; the law's "
+              "pair is shared with the first RK4 stage), iansmc adds one exp per RBF node (5); nnsmc's bound is its "
+              "network, 27 Gaussian nodes, i.e. 27 exp and three 27-term dot products per trial and step, more than "
+              "the whole RK4 step.  docs/sweeps.md §9 says what bounds the MuJoCo ratio.", END]
     section = "\n".join(lines)
     print(section)
     if not args.no_write:

@@ -274,6 +274,23 @@ def test_mujoco_trials_split_over_threads_give_the_same_bits():
         assert run_trials(spec, c, trials, nthread=2) == run_trials(spec, c, trials, nthread=1)
 
 
+def test_threaded_driver_returns_each_loop_and_stops_at_the_first_error():
+    from nnsmc.sweep.engine import _drive_threads
+
+    def loop(i, steps, fail_at=None):
+        for k in range(steps):
+            if k == fail_at:
+                raise RuntimeError(f"loop {i} failed")
+            yield
+        return i * 10
+
+    assert _drive_threads([loop(i, 5 + i) for i in range(5)], 2) == [0, 10, 20, 30, 40]
+    later = loop(1, 10_000_000)
+    with pytest.raises(RuntimeError, match="loop 0 failed"):
+        _drive_threads([loop(0, 100, fail_at=3), later], 2)
+    assert later.gi_frame is not None  # stopped long before its end
+
+
 def test_the_lean_model_is_complete_when_threads_ask_for_it_at_once(monkeypatch):
     # the groups of a MuJoCo chunk build their models in threads at the same moment
     from concurrent.futures import ThreadPoolExecutor

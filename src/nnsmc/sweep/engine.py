@@ -57,13 +57,14 @@ def _drive(gens: list) -> list[list[dict[str, Any]]]:
     """Run closed loops round-robin (each yields while its plant steps) to their ends."""
     results: list[Any] = [None] * len(gens)
     live = list(range(len(gens)))
-    while live:
-        for i in list(live):
-            try:
-                next(gens[i])
-            except StopIteration as stop:
-                results[i] = stop.value
-                live.remove(i)
+    with np.errstate(all="ignore"):  # a diverging trial's NaN and inf are handled, not warned about
+        while live:
+            for i in list(live):
+                try:
+                    next(gens[i])
+                except StopIteration as stop:
+                    results[i] = stop.value
+                    live.remove(i)
     return results
 
 
@@ -91,62 +92,62 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
         acc.take(keep)
 
     fault = plant.fault()  # MuJoCo may warn while computing the initial state
-    with np.errstate(all="ignore"):
-        for k in range(n_steps + 1):
-            t = k * dt
-            y, v, th, w = plant.state()
-            # one compiled pass; an overflowing sum of finite values only sends the step to the exact masks
-            ok = fault is None and state_ok(y, v, th, w, lim, rail_lim)
-            if not ok:  # the masks, only on the (rare) steps where some trial may fail
-                s = y + v + th + w
-                bad = ~np.isfinite(s)  # NaN or inf anywhere in x
-                if fault is not None:
-                    bad |= fault[0]
-                fail = bad | ~(np.abs(th) <= lim) | ~(np.abs(y) <= rail_lim)
-                if fail.any():
-                    sel = np.flatnonzero(fail)
-                    faults = dict(zip(np.flatnonzero(fault[0]).tolist(), fault[1])) if fault is not None else {}
-                    reasons = [faults.get(i) or "non-finite state" if bad[i] else
-                               f"|theta| = {abs(float(th[i])):.4g} rad exceeds theta_limit = {lim:.4g} rad"
-                               if not abs(float(th[i])) <= lim else
-                               f"the cart left the rail: |y| = {abs(float(y[i])):.4g} m > rail = {rail_lim:.4g} m"
-                               for i in sel.tolist()]
-                    finish(sel, True, t, reasons)
-                    keep = ~fail
+    # numpy's error state is per thread: the drivers set it around each step (a loop may move between threads)
+    for k in range(n_steps + 1):
+        t = k * dt
+        y, v, th, w = plant.state()
+        # one compiled pass; an overflowing sum of finite values only sends the step to the exact masks
+        ok = fault is None and state_ok(y, v, th, w, lim, rail_lim)
+        if not ok:  # the masks, only on the (rare) steps where some trial may fail
+            s = y + v + th + w
+            bad = ~np.isfinite(s)  # NaN or inf anywhere in x
+            if fault is not None:
+                bad |= fault[0]
+            fail = bad | ~(np.abs(th) <= lim) | ~(np.abs(y) <= rail_lim)
+            if fail.any():
+                sel = np.flatnonzero(fail)
+                faults = dict(zip(np.flatnonzero(fault[0]).tolist(), fault[1])) if fault is not None else {}
+                reasons = [faults.get(i) or "non-finite state" if bad[i] else
+                           f"|theta| = {abs(float(th[i])):.4g} rad exceeds theta_limit = {lim:.4g} rad"
+                           if not abs(float(th[i])) <= lim else
+                           f"the cart left the rail: |y| = {abs(float(y[i])):.4g} m > rail = {rail_lim:.4g} m"
+                           for i in sel.tolist()]
+                finish(sel, True, t, reasons)
+                keep = ~fail
+                compact(keep)
+                if not len(ids):
+                    break
+                y, v, th, w = y[keep], v[keep], th[keep], w[keep]
+        fault = None
+        trig = trig_of(th)  # shared by the law and the analytic plant's first RK4 stage
+        if k % control_every == 0:
+            u = ctrl(t, y, v, th, w, trig)
+            if not all_finite(u):
+                badu = ~np.isfinite(u)
+                if badu.any():
+                    sel = np.flatnonzero(badu)
+                    finish(sel, True, t, [f"controller returned a non-finite force ({float(u[i])})" for i in sel])
+                    keep = ~badu
                     compact(keep)
                     if not len(ids):
                         break
-                    y, v, th, w = y[keep], v[keep], th[keep], w[keep]
+                    y, th = y[keep], th[keep]
+                    trig = (trig[0][keep], trig[1][keep])
+        acc.confirm(y, th, u)
+        if k == n_steps:
+            finish(np.arange(len(ids)), False, None, [None] * len(ids))
+            break
+        plant.step_begin(u, k, trig)
+        yield
+        plant.step_end()
+        fault = plant.fault()
+        if fault is not None:
+            mask, reasons = fault
+            finish(np.flatnonzero(mask), True, (k + 1) * dt, reasons)
+            compact(~mask)
             fault = None
-            trig = trig_of(th)  # shared by the law and the analytic plant's first RK4 stage
-            if k % control_every == 0:
-                u = ctrl(t, y, v, th, w, trig)
-                if not all_finite(u):
-                    badu = ~np.isfinite(u)
-                    if badu.any():
-                        sel = np.flatnonzero(badu)
-                        finish(sel, True, t, [f"controller returned a non-finite force ({float(u[i])})" for i in sel])
-                        keep = ~badu
-                        compact(keep)
-                        if not len(ids):
-                            break
-                        y, th = y[keep], th[keep]
-                        trig = (trig[0][keep], trig[1][keep])
-            acc.confirm(y, th, u)
-            if k == n_steps:
-                finish(np.arange(len(ids)), False, None, [None] * len(ids))
+            if not len(ids):
                 break
-            plant.step_begin(u, k, trig)
-            yield
-            plant.step_end()
-            fault = plant.fault()
-            if fault is not None:
-                mask, reasons = fault
-                finish(np.flatnonzero(mask), True, (k + 1) * dt, reasons)
-                compact(~mask)
-                fault = None
-                if not len(ids):
-                    break
     plant.close()
     return out
 
@@ -163,32 +164,41 @@ def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial], nthread: int = 1)
     return BatchAnalyticPlant(params, scens, x0, dt)
 
 
+# groups of a threaded MuJoCo chunk per thread: 1, 2 and 4 measured alike (docs/sweeps.md §9); more
+# groups would balance a slow core better but pay the per-step Python work once more per group
+GROUPS_PER_THREAD = 1
+
+
 def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
     """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``.
 
-    With the MuJoCo plant and ``nthread > 1`` the trials are split into ``nthread``
-    groups, each a single-threaded :class:`mujoco.batch.Batch` stepped in its own
-    Python thread: the groups never wait for each other.  (One batch on ``nthread``
-    threads waits at every step for its slowest thread, and the controllers then ran
-    while all its threads waited.)  MuJoCo's step and the kernels release the GIL,
-    and a trial's result does not depend on its group, so the outcomes are the same
-    bits either way (the tests compare them).
+    With the MuJoCo plant and ``nthread > 1`` the trials are split into
+    ``GROUPS_PER_THREAD * nthread`` groups, each a single-threaded
+    :class:`mujoco.batch.Batch` with its own closed loop; ``nthread`` Python threads
+    take the groups' steps from one queue (:func:`_drive_threads`) and never wait for
+    each other.  MuJoCo's step and the kernels release the GIL.  (One batch on ``nthread`` threads waits at every step for its slowest
+    thread, and the controllers then ran while all its threads waited.)  A trial's
+    result does not depend on its group or thread, so the outcomes are the same bits
+    either way (the tests compare them).
     """
-    if spec.plant == "mujoco" and nthread > 1 and len(trials) > 1:
-        from concurrent.futures import ThreadPoolExecutor
-
-        groups = [list(g) for g in np.array_split(np.arange(len(trials)), min(nthread, len(trials)))]
-        with ThreadPoolExecutor(len(groups), thread_name_prefix="nnsmc-batch") as pool:
-            parts = list(pool.map(lambda g: run_trials(spec, controller, [trials[i] for i in g], 1), groups))
-        return [r for part in parts for r in part]
     cfg = spec.configs[controller]
     n_steps, dt = cfg.n_steps, spec.run["dt"]
     kw = dict(dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"], rail=spec.run["rail"],
               control_every=cfg.control_every)
+    threaded = spec.plant == "mujoco" and nthread > 1 and len(trials) > 1
+
+    def loop(group: Sequence[Trial], late: Arr):
+        # built on its first step, so that the threads compile the groups' models in parallel
+        plant = make_batch_plant(spec, group, 1 if threaded else nthread)
+        return (yield from _closed_loop(plant, make_batch_controller(cfg, len(group)), n_steps, late_start=late,
+                                        **kw))
 
     def once(group: Sequence[Trial], late: Arr) -> list[dict[str, Any]]:
-        return simulate_batch(make_batch_plant(spec, group, nthread), make_batch_controller(cfg, len(group)),
-                              n_steps, late_start=late, **kw)
+        if not threaded or len(group) < 2:
+            return _drive([loop(group, late)])[0]
+        parts = np.array_split(np.arange(len(group)), min(len(group), GROUPS_PER_THREAD * nthread))
+        gens = [loop([group[i] for i in idx], late[idx]) for idx in parts]
+        return [r for part in _drive_threads(gens, nthread) for r in part]
 
     full = late_start_row(n_steps + 1, dt)
     res = once(trials, np.full(len(trials), full, dtype=np.int64))
@@ -202,6 +212,69 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
                                 f"(the batched engine must be deterministic)")
             res[i] = r
     return res
+
+
+def _drive_threads(gens: list, nthread: int) -> list[Any]:
+    """Run closed loops to their ends on ``nthread`` threads that share one queue of steps.
+
+    A loop is advanced by one thread at a time (it is in the queue once); a thread
+    that takes a loop's step puts the loop back at the end.  The first exception
+    stops every thread and is raised here.
+    """
+    import queue
+    import threading
+
+    todo: queue.SimpleQueue = queue.SimpleQueue()
+    for i in range(len(gens)):
+        todo.put(i)
+    results: list[Any] = [None] * len(gens)
+    left = [len(gens)]
+    lock = threading.Lock()
+    errors: list[BaseException] = []
+
+    def stop_all() -> None:
+        for _ in range(nthread):
+            todo.put(None)
+
+    def worker() -> None:
+        with np.errstate(all="ignore"):  # per thread, as in _drive
+            work()
+
+    def work() -> None:
+        while True:
+            i = todo.get()
+            if i is None or errors:
+                return
+            try:
+                next(gens[i])
+            except StopIteration as stop:
+                results[i] = stop.value
+                with lock:
+                    left[0] -= 1
+                    if left[0] == 0:
+                        stop_all()
+                continue
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+                with lock:
+                    errors.append(exc)
+                stop_all()
+                return
+            todo.put(i)
+
+    threads = [threading.Thread(target=worker, name=f"nnsmc-batch-{j}", daemon=True)
+               for j in range(min(nthread, len(gens)))]
+    for th in threads:
+        th.start()
+    try:
+        for th in threads:
+            th.join()
+    except BaseException as exc:  # Ctrl-C: stop the workers at their next step
+        errors.append(exc)
+        stop_all()
+        raise
+    if errors:
+        raise errors[0]
+    return results
 
 
 def success_of(m: dict[str, Any], thresholds: dict[str, float]) -> tuple[bool, str | None]:

@@ -4,8 +4,9 @@ Each kernel is a loop over the trials, compiled by numba (``cache=True``: the
 machine code is written once next to this file, later processes load it).
 Looping in compiled code replaces the ~100-150 numpy calls per step that the
 vectorised form needed (each ~1-2 µs whatever the batch size), which was the
-sweep's bound: per MuJoCo step of 256 trials the Python work fell from ~250 µs
-to a few tens (BENCHMARKS.md, docs/sweeps.md §9).
+sweep's bound: per MuJoCo step of 256 trials the work between the steps fell
+from 230-310 µs to 60-120 µs of CPU, nnsmc's 27-node network included
+(BENCHMARKS.md, docs/sweeps.md §9).
 
 The arithmetic follows the scalar code (:func:`nnsmc.model.terms`,
 :func:`nnsmc.model.rk4_step`, :meth:`nnsmc.surface.Surface.equivalent`, the
