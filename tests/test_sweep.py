@@ -27,7 +27,7 @@ from nnsmc.errors import InputError
 from nnsmc.metrics import METRIC_KEYS
 from nnsmc.sweep.batch_controllers import BATCHED, make_batch_controller
 from nnsmc.sweep.batch_model import BatchAnalyticPlant
-from nnsmc.sweep.engine import run_trials, simulate_batch
+from nnsmc.sweep.engine import run_trials
 from nnsmc.sweep.replay import max_relative_difference, single_run
 from nnsmc.sweep.report import wilson
 from nnsmc.sweep.spec import load_spec, param_rng, run_seed

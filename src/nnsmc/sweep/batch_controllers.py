@@ -20,7 +20,6 @@ drops the trials that left the batch.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 

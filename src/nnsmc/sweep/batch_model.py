@@ -15,7 +15,6 @@ zero changes nothing for a finite state).
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
@@ -54,14 +53,6 @@ class PlantConstants:
         arr = lambda name: np.array([getattr(p, name) for p in params], dtype=float)  # noqa: E731
         return cls(arr("M"), arr("m"), arr("lc"), arr("J"), arr("g"))
 
-    def take(self, keep: Arr) -> "PlantConstants":
-        """The constants of the trials ``keep`` (indices or mask)."""
-        out = object.__new__(PlantConstants)
-        for name in self.__slots__:
-            v = getattr(self, name)
-            setattr(out, name, v[keep] if isinstance(v, np.ndarray) else v)
-        return out
-
 
 class BatchScenario:
     """The disturbance terms of eq. 14 for many trials: ``values`` (N, 6), columns :attr:`NAMES`."""
@@ -72,10 +63,11 @@ class BatchScenario:
         self.active = any(s.accelerates for s in scenarios)
         self.values = np.array([[float(getattr(s, name)) for name in self.NAMES] for s in scenarios],
                                dtype=float).reshape(-1, len(self.NAMES))
-        # a term is used if its gain is non-zero in some trial (decided once: compaction keeps it)
+        # a term is used if its gain is non-zero in some trial (decided once: compaction keeps it);
+        # d1 is added whenever the scenario is active (a constant: nothing to skip)
         used = np.any(self.values != 0.0, axis=0) if len(self.values) else np.zeros(len(self.NAMES), bool)
-        self.use_d1, self.use_d2, self.use_fu1, self.use_fu2 = (bool(used[self.NAMES.index(n)])
-                                                                for n in ("d1", "d2_amp", "fu1_gain", "fu2_gain"))
+        self.use_d2, self.use_fu1, self.use_fu2 = (bool(used[self.NAMES.index(n)])
+                                                   for n in ("d2_amp", "fu1_gain", "fu2_gain"))
 
     def take(self, keep: Arr) -> None:
         self.values = self.values[keep]

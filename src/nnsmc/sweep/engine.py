@@ -50,22 +50,17 @@ def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float,
     """
     gen = _closed_loop(plant, ctrl, n_steps, dt=dt, yd=yd, theta_limit=theta_limit, late_start=late_start,
                        rail=rail, control_every=control_every)
-    return _drive([gen])[0]
+    return _drive(gen)
 
 
-def _drive(gens: list) -> list[list[dict[str, Any]]]:
-    """Run closed loops round-robin (each yields while its plant steps) to their ends."""
-    results: list[Any] = [None] * len(gens)
-    live = list(range(len(gens)))
+def _drive(gen) -> list[dict[str, Any]]:
+    """Run one closed loop (a generator that yields while its plant steps) to its end."""
     with np.errstate(all="ignore"):  # a diverging trial's NaN and inf are handled, not warned about
-        while live:
-            for i in list(live):
-                try:
-                    next(gens[i])
-                except StopIteration as stop:
-                    results[i] = stop.value
-                    live.remove(i)
-    return results
+        while True:
+            try:
+                next(gen)
+            except StopIteration as stop:
+                return stop.value
 
 
 def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
@@ -195,7 +190,7 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
 
     def once(group: Sequence[Trial], late: Arr) -> list[dict[str, Any]]:
         if not threaded or len(group) < 2:
-            return _drive([loop(group, late)])[0]
+            return _drive(loop(group, late))
         parts = np.array_split(np.arange(len(group)), min(len(group), GROUPS_PER_THREAD * nthread))
         gens = [loop([group[i] for i in idx], late[idx]) for idx in parts]
         return [r for part in _drive_threads(gens, nthread) for r in part]
@@ -237,7 +232,7 @@ def _drive_threads(gens: list, nthread: int) -> list[Any]:
             todo.put(None)
 
     def worker() -> None:
-        with np.errstate(all="ignore"):  # per thread, as in _drive
+        with np.errstate(all="ignore"):  # numpy's error state is per thread, as in _drive
             work()
 
     def work() -> None:
