@@ -190,28 +190,36 @@ def test_analytic_batch_equals_single_runs(controller):
         _assert_close(b, single_run(spec, controller, tr).metrics, 1e-12)
 
 
+def _batch_rows(plant, ctrl, steps: int, dt: float) -> np.ndarray:
+    """The states of ``steps`` steps of a batched closed loop, (steps, N, 4)."""
+    rows = []
+    for k in range(steps):
+        x = plant.state()
+        rows.append(np.stack(x, axis=1))
+        plant.step(ctrl(k * dt, *x), k)
+    return np.array(rows)
+
+
 def test_analytic_batch_steps_bit_for_bit_like_the_scalar_plant():
     # smc-sat has no dot product: the batched step is the scalar arithmetic, to the last bit
     spec = _random_spec("analytic", "unmatched", 0.5, ("smc-sat",), n=3)
     trials = [spec.trial(i) for i in range(3)]
     plant = BatchAnalyticPlant([t.params for t in trials], [t.scenario for t in trials],
                                np.array([t.x0 for t in trials]), spec.run["dt"])
-    ctrl = make_batch_controller(spec.configs["smc-sat"], 3)
-    rows = []
-    for k in range(500):
-        x = plant.state()
-        rows.append(np.stack(x, axis=1))
-        plant.step(ctrl(k * spec.run["dt"], *x), k)
+    rows = _batch_rows(plant, make_batch_controller(spec.configs["smc-sat"], 3), 500, spec.run["dt"])
     for j, tr in enumerate(trials):
-        ref = single_run(spec, "smc-sat", tr)
-        assert np.array_equal(np.array(rows)[:, j, :], ref.x[:500])
+        assert np.array_equal(rows[:, j, :], single_run(spec, "smc-sat", tr).x[:500])
 
 
-def test_sine_and_cosine_of_numpy_are_those_of_math():
-    # the batched model relies on it for bit-for-bit stages (numpy 2.x evaluates float64 sin/cos with libm)
+def test_sine_and_cosine_of_the_kernels_are_those_of_math():
+    # the compiled kernels rely on it for bit-for-bit stages (numba calls libm, as math does)
+    from nnsmc.sweep import kernels
+
     x = np.random.default_rng(0).uniform(-20, 20, 20000)
-    assert np.array_equal(np.sin(x), [math.sin(v) for v in x])
-    assert np.array_equal(np.cos(x), [math.cos(v) for v in x])
+    S, C = np.empty_like(x), np.empty_like(x)
+    kernels.sincos(x, S, C)
+    assert np.array_equal(S, [math.sin(v) for v in x])
+    assert np.array_equal(C, [math.cos(v) for v in x])
 
 
 def test_a_diverging_trial_leaves_the_batch_and_never_changes_the_others():
@@ -245,14 +253,9 @@ def test_mujoco_batch_steps_the_single_run_model_bit_for_bit():
     trials = [spec.trial(i) for i in range(3)]
     plant = BatchMujocoPlant([t.params for t in trials], [t.scenario for t in trials],
                              np.array([t.x0 for t in trials]), spec.run["dt"])
-    ctrl = make_batch_controller(spec.configs["smc-sat"], 3)
-    rows = []
-    for k in range(300):
-        x = plant.state()
-        rows.append(np.stack(x, axis=1))
-        plant.step(ctrl(k * spec.run["dt"], *x), k)
+    rows = _batch_rows(plant, make_batch_controller(spec.configs["smc-sat"], 3), 300, spec.run["dt"])
     for j, tr in enumerate(trials):
-        assert np.array_equal(np.array(rows)[:, j, :], single_run(spec, "smc-sat", tr).x[:300])
+        assert np.array_equal(rows[:, j, :], single_run(spec, "smc-sat", tr).x[:300])
 
 
 @pytest.mark.slow

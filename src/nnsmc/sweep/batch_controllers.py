@@ -49,7 +49,7 @@ class BatchController:
         for name in self.state_names:
             v = getattr(self, name)
             if isinstance(v, np.ndarray):
-                setattr(self, name, np.ascontiguousarray(v[keep]))
+                setattr(self, name, v[keep])  # a fancy-indexed copy: contiguous
 
     def __call__(self, t: float, y: Arr, v: Arr, th: Arr, w: Arr,
                  trig: tuple[Arr, Arr] | None = None) -> Arr:  # pragma: no cover - abstract

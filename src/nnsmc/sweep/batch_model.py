@@ -120,7 +120,7 @@ class BatchAnalyticPlant:
         return None
 
     def take(self, keep: Arr) -> None:
-        self.P = np.ascontiguousarray(self.P[keep])
+        self.P = self.P[keep]
         self.scen.take(keep)
         self.X = np.ascontiguousarray(self.X[:, keep])
 

@@ -5,7 +5,7 @@ machine code is written once next to this file, later processes load it).
 Looping in compiled code replaces the ~100-150 numpy calls per step that the
 vectorised form needed (each ~1-2 µs whatever the batch size), which was the
 sweep's bound: per MuJoCo step of 256 trials the work between the steps fell
-from 230-310 µs to 60-120 µs of CPU, nnsmc's 27-node network included
+from 230-310 µs to 60-120 µs of CPU on a quiet machine, nnsmc's 27-node network included
 (BENCHMARKS.md, docs/sweeps.md §9).
 
 The arithmetic follows the scalar code (:func:`nnsmc.model.terms`,
@@ -115,6 +115,10 @@ def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, S, C):
     ``P`` (N, 11) per-trial constants (columns ``ML`` ...), ``X`` (4, N) the state
     ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``,
     ``S`` and ``C`` sin and cos of ``theta`` (the first stage's, shared with the law).
+
+    The four stages are written out on purpose: folded into a ``_deriv(P, i, ...)``
+    helper they gave the same bits but measured 1.3-2x slower (1130-1146 against
+    543-848 µs per step of 2048 trials, min of 12 runs each, the same afternoon).
     """
     h2 = 0.5 * dt
     k6 = dt / 6.0
