@@ -7,8 +7,8 @@ For smc-sat, iansmc and nnsmc, measured side by side, in interleaved rounds:
   1 ms), from the same initial states, for 10 s, on 2 threads;
 * **MuJoCo sweep**: ``run_sweep`` of those 256 trials x 10 s (the default
   robustness randomisation on the MuJoCo plant, all of the paper's
-  disturbances) on the same 2 threads (two single-threaded batches of 128, one
-  per thread); the whole sweep is timed (spec, 256 model compilations,
+  disturbances) on the same 2 threads (16 groups of 16 trials, each stepped in
+  compiled stretches, shared by the threads); the whole sweep is timed (spec, 256 model compilations,
   stepping, controllers, part and results files); goal >= 0.8 x the ceiling,
   the ceiling measured just before and just after it (their mean);
 * **analytic sweep**: ``run_sweep`` of 8192 trials x 10 s on 2 worker processes
@@ -97,38 +97,38 @@ def rollout_ceiling(spec, nthread: int = 2, block: int = 2000) -> float:
     return spec.n * steps / (time.perf_counter() - t0)
 
 
-def cpu_split(spec, controller: str, steps: int = 500) -> tuple[float, float]:
-    """CPU time per step [s] of (the sweep's Python work for all trials, MuJoCo's batch step), one thread.
+def cpu_split(spec, controller: str, steps: int = 1000) -> tuple[float, float]:
+    """CPU time per step [s] of all trials on one thread: (the closed loop's own work, MuJoCo's mj_step calls).
 
-    The Python work (state reads, checks, controllers, metrics, disturbances) is timed with
-    the batch's step replaced by a no-op; the two add up to the sweep's CPU per step, which
-    other processes on the machine disturb far less than wall-clock ratios.
+    The trials are split into the engine's groups (``GROUP_SIZE`` trials); the
+    closed loop of each group is timed whole (compiled stretches of steps, law,
+    metrics, disturbances, checks and MuJoCo), then MuJoCo's part alone
+    (``step_all``: ``mj_setState``, ``mj_step``, ``mj_getState`` of each trial,
+    zero force); the difference is the loop's own work.  CPU time is disturbed by
+    other processes far less than the wall-clock ratios.
     """
     from nnsmc.sweep.batch_controllers import make_batch_controller
     from nnsmc.sweep.engine import make_batch_plant, simulate_batch
+    from nnsmc.sweep.mujoco_step import GROUP_SIZE, step_all
     from nnsmc.sweep.streaming import late_start_row
 
     trials = [spec.trial(i) for i in range(spec.n)]
-    plant = make_batch_plant(spec, trials, 1)
-    t0 = time.process_time()
-    for _ in range(steps):
-        plant.batch.step(None)
-    mj = (time.process_time() - t0) / steps
-    plant = make_batch_plant(spec, trials, 1)
+    groups = np.array_split(np.arange(spec.n), -(-spec.n // GROUP_SIZE))
     dt = spec.run["dt"]
-
-    class NoStep:  # time advances as MuJoCo's would, nothing else
-        warning = plant.batch.warning
-
-        def step(self, ids=None):
-            plant.time[:] += dt
-
-    plant.batch = NoStep()
-    ctrl = make_batch_controller(spec.configs[controller], spec.n)
-    t0 = time.process_time()
-    simulate_batch(plant, ctrl, steps, dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"],
-                   late_start=np.full(spec.n, late_start_row(steps + 1, dt)))
-    return (time.process_time() - t0) / steps, mj
+    total = mj = 0.0
+    for g in groups:  # each group's loop, then its MuJoCo part alone, back to back
+        plant = make_batch_plant(spec, [trials[i] for i in g], 1)
+        ctrl = make_batch_controller(spec.configs[controller], len(g))
+        t0 = time.process_time()
+        simulate_batch(plant, ctrl, steps, dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"],
+                       late_start=np.full(len(g), late_start_row(steps + 1, dt)))
+        total += time.process_time() - t0
+        p = make_batch_plant(spec, [trials[i] for i in g], 1)
+        t0 = time.process_time()
+        for _ in range(steps):
+            step_all(p._fns, p.mp, p.dp, p.ids, p.all, len(p.ids), p.cq, p.st, p.spec_in, p.spec_out)
+        mj += time.process_time() - t0
+    return (total - mj) / steps, mj / steps
 
 
 def sweep_rate(spec, workers: int, nthread: int | None = None) -> float:
@@ -250,7 +250,8 @@ def main() -> int:
              "paper's disturbances with a random d2 phase), RK4 at 1 ms, 10 s per trial.  **Ceiling**: "
              "`mujoco.rollout` replaying open-loop steps of the same 256 models (one per sampled plant) from the same "
              "initial states on 2 threads.  **MuJoCo sweep**: `nnsmc sweep --plant mujoco` of those 256 trials "
-             "(one chunk; two single-threaded `mujoco.batch` batches of 128, one per thread), timed whole: spec, "
+             "(one chunk: 16 groups of 16 trials, their closed loops run in compiled stretches that call MuJoCo's "
+             "`mj_step`, the groups shared by 2 threads), timed whole: spec, "
              "model compilation, stepping, controllers, disturbances, files.  **Analytic sweep**: 8192 trials on 2 worker processes (4 chunks of 2048), timed "
              "whole including process start.  Peak memory is each process's own VmHWM.", "",
              "| controller | MuJoCo ceiling [trial-steps/s] | MuJoCo sweep [trial-steps/s] | sweep / ceiling (goal ≥ 0.8) | "
@@ -267,10 +268,10 @@ def main() -> int:
         lines.append(f"| {c} | {med(d['ceiling']):.3g} | {med(d['mujoco']):.3g} | **{rm:.2f}** "
                      f"({'met' if rm >= 0.8 else 'not met'}) | {med(d['analytic']):.3g} | **{ra:.1f}** {goal_a} |")
     lines += ["", "Where the MuJoCo sweep's time goes, in CPU time per step of all 256 trials on one thread (less "
-              "disturbed by other processes than the wall-clock ratios above; medians).  Each thread steps its own "
-              "batch and then runs its trials' compiled kernels, so the cores are busy with MuJoCo for about "
-              "MuJoCo / (MuJoCo + Python) of the time.", "",
-              "| controller | Python work per step [µs] | MuJoCo batch step [µs] | MuJoCo / (MuJoCo + Python) |",
+              "disturbed by other processes than the wall-clock ratios above; medians): each group's closed loop "
+              "timed whole, then its MuJoCo calls alone (`mj_setState`, `mj_step`, `mj_getState` per trial); the "
+              "difference is the loop's own work (state checks, law, metrics, disturbances).", "",
+              "| controller | loop's own work per step [µs] | MuJoCo calls per step [µs] | MuJoCo / (MuJoCo + loop) |",
               "|---|---:|---:|---:|"]
     for c in CONTROLLERS:
         py, mjc = med(rows[c]["py"]) * 1e6, med(rows[c]["mj"]) * 1e6

@@ -246,7 +246,7 @@ def test_mujoco_batch_without_disturbance_equals_single_runs():
 
 
 def test_mujoco_batch_steps_the_single_run_model_bit_for_bit():
-    # the batch's lean model (no floor texture) and mujoco.batch give MujocoPlant's trajectory exactly
+    # the batch's lean model (no floor texture) and its mj_step calls give MujocoPlant's trajectory exactly
     from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
 
     spec = _random_spec("mujoco", "none", 0.3, ("smc-sat",), n=3)
@@ -270,11 +270,79 @@ def test_mujoco_batch_with_disturbances_is_within_its_tolerance(scenario):
 
 
 def test_mujoco_trials_split_over_threads_give_the_same_bits():
-    # nthread = 2 steps two single-threaded batches in two Python threads (engine.run_trials)
+    # nthread = 2 steps the groups of trials in two Python threads (engine.run_trials)
     spec = _random_spec("mujoco", "unmatched", 1.0, ("iansmc", "nnsmc"), n=5)
     trials = [spec.trial(i) for i in range(spec.n)]
     for c in spec.controllers:
         assert run_trials(spec, c, trials, nthread=2) == run_trials(spec, c, trials, nthread=1)
+
+
+def _python_loop_only(monkeypatch):
+    """The MuJoCo plant without its compiled stretches: every step through the Python loop."""
+    from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
+
+    monkeypatch.setattr(BatchMujocoPlant, "fast_forward", None)
+
+
+# trials that fall (theta limit), are thrown by MuJoCo (tiny cart mass: bad acceleration, reset)
+# or survive, with all of the paper's disturbances, over several 256-step warning counts
+FAILING = ["scenario=unmatched", "duration=0.8", 'randomize.theta0={dist="choice",values=[0.05,1.4,0.2]}',
+           'randomize.M={dist="choice",values=[20.0,1e-7,18.0,1e-12]}',
+           'randomize.d2_phase={dist="uniform",low=0.0,high=6.28}']
+
+
+@pytest.mark.parametrize("controller", ALL + ("none", "sine"))
+def test_mujoco_compiled_loop_gives_the_python_loop_bits(controller, monkeypatch):
+    # mujoco_step.run_steps runs whole steps of engine._closed_loop; it must be the same loop
+    spec = load_spec(None, controllers=[controller], n=12, seed=3, plant="mujoco", sets=FAILING)
+    trials = [spec.trial(i) for i in range(spec.n)]
+    fast = run_trials(spec, controller, trials, nthread=2)
+    with monkeypatch.context() as mp:
+        _python_loop_only(mp)
+        slow = run_trials(spec, controller, trials, nthread=1)
+    assert fast == slow
+    reasons = {(r["reason"] or "").split(" ")[0] for r in fast}
+    assert "" in reasons and len(reasons) > 1  # some trials survive, some fail
+    if controller in ("none", "sine"):  # no theta limit: MuJoCo's own resets end them
+        assert any("mjWARN_BAD" in (r["reason"] or "") for r in fast)
+
+
+def test_mujoco_compiled_loop_hands_a_non_finite_force_and_a_warning_to_python(monkeypatch):
+    # forces that overflow mid-run (the law's state has advanced: the loop must use that force)
+    # and a finite but huge force, which MuJoCo zeroes with a warning and no reset (found by
+    # the warning count every 256 steps)
+    from nnsmc.sweep import engine
+
+    def huge_lqr(cfg, n):
+        c = make_batch_controller(cfg, n)
+        c.k = np.array([0.0, 0.0, 1e308, 1e308])
+        return c
+
+    monkeypatch.setattr(engine, "make_batch_controller", huge_lqr)
+    spec = load_spec(None, controllers=["lqr"], n=6, seed=3, plant="mujoco",
+                     sets=["scenario=unmatched", "duration=1.0",
+                           'randomize.theta0={dist="choice",values=[0.05,1.4,0.2]}'])
+    trials = [spec.trial(i) for i in range(spec.n)]
+    fast = run_trials(spec, "lqr", trials, nthread=2)
+    with monkeypatch.context() as mp:
+        _python_loop_only(mp)
+        assert run_trials(spec, "lqr", trials, nthread=1) == fast
+    reasons = [r["reason"] for r in fast]
+    assert any(r.startswith("controller returned a non-finite force") for r in reasons)
+    assert any("mjWARN_BADCTRL" in r for r in reasons)
+    t_fail = [r["t_fail"] for r in fast]
+    assert all(0.0 < t < 1.0 for t in t_fail)
+
+
+def test_mujoco_groups_give_the_same_bits_whatever_their_size(monkeypatch):
+    from nnsmc.sweep import engine
+
+    spec = _random_spec("mujoco", "unmatched", 0.6, ("iansmc",), n=7)
+    trials = [spec.trial(i) for i in range(spec.n)]
+    want = run_trials(spec, "iansmc", trials, nthread=1)
+    for size in (1, 3, 64):
+        monkeypatch.setattr(engine, "GROUP_SIZE", size)
+        assert run_trials(spec, "iansmc", trials, nthread=2) == want
 
 
 def test_threaded_driver_returns_each_loop_and_stops_at_the_first_error():

@@ -2,7 +2,7 @@
 
 * :mod:`.spec` and :mod:`.distributions`: the sweep as data (TOML) and its seeding;
 * :mod:`.batch_model`, :mod:`.batch_controllers`, :mod:`.mujoco_batch`: many trials per
-  worker in one batched loop (analytic model and MuJoCo's ``mujoco.batch``), whose
+  worker in one batched loop (analytic model, and MuJoCo's ``mj_step`` called from compiled code), whose
   per-step work is the compiled kernels of :mod:`.kernels`;
 * :mod:`.streaming` and :mod:`.engine`: the runner's rules and metrics without trajectories;
 * :mod:`.store` and :mod:`.executors`: resumable results, local processes or a Dask cluster;

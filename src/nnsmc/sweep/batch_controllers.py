@@ -14,7 +14,9 @@ widths ``sigma``, shape ``(N, k)``), the NLMS weights and the previous step of
 trials and advances the internal state exactly where the scalar ``__call__``
 does, in one call of a compiled kernel (:mod:`nnsmc.sweep.kernels`, which
 says what differs from the scalar arithmetic: rounding only); ``take(keep)``
-drops the trials that left the batch.
+drops the trials that left the batch.  ``fast()`` gives the same kernel and
+arguments to the compiled MuJoCo loop (:func:`nnsmc.sweep.mujoco_step.law`), or
+``None`` while the law cannot run there (``nnsmc`` before its first call).
 """
 
 from __future__ import annotations
@@ -29,6 +31,17 @@ from . import kernels
 from .batch_model import PlantConstants
 
 Arr = np.ndarray
+
+# the unused slots of fast(): every law takes the same argument types (one compiled loop)
+_E1 = np.zeros(0)
+_E2 = np.zeros((0, 0))
+_A0 = (_E2, _E2, _E2, _E2)
+_B0 = (_E1, _E1, _E1, _E1, _E1)
+
+
+def _fast(kind: int, params, sc: Arr = _E1, pc: Arr = _E1, V1: Arr = _E1, V2: Arr = _E1, M2: Arr = _E2,
+          A: tuple = _A0, B: tuple = _B0) -> tuple:
+    return (kind, np.array(params, dtype=float), sc, pc, V1, V2, M2, A, B)
 
 
 class BatchController:
@@ -54,6 +67,10 @@ class BatchController:
     def __call__(self, t: float, y: Arr, v: Arr, th: Arr, w: Arr,
                  trig: tuple[Arr, Arr] | None = None) -> Arr:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def fast(self) -> tuple | None:
+        """``(kind, P, sc, pc, V1, V2, M2, A, B)`` of :func:`nnsmc.sweep.mujoco_step.law`, or ``None``."""
+        return None
 
 
 def trig_of(th: Arr) -> tuple[Arr, Arr]:
@@ -88,6 +105,11 @@ class BatchNone(BatchController):
     def __call__(self, t, y, v, th, w, trig=None):
         return np.zeros_like(y)
 
+    def fast(self):
+        from .mujoco_step import LAW_NONE
+
+        return _fast(LAW_NONE, ())
+
 
 class BatchSine(BatchController):
     name = "sine"
@@ -95,6 +117,11 @@ class BatchSine(BatchController):
     def __call__(self, t, y, v, th, w, trig=None):
         c = self.scalar
         return np.full_like(y, c._a * math.sin(c._w * t))
+
+    def fast(self):
+        from .mujoco_step import LAW_SINE
+
+        return _fast(LAW_SINE, (self.scalar._a, self.scalar._w))
 
 
 class BatchSMC(_SurfaceLaw):
@@ -112,6 +139,11 @@ class BatchSMC(_SurfaceLaw):
         out = np.empty(len(y))
         kernels.smc(self.sc, self.pc, y, v, th, w, *(trig or trig_of(th)), self.neg_eta, self.phi, self.use_sign, self.u_max, out)
         return out
+
+    def fast(self):
+        from .mujoco_step import LAW_SMC
+
+        return _fast(LAW_SMC, (self.neg_eta, self.phi, self.use_sign, self.u_max), self.sc, self.pc)
 
 
 class BatchIANSMC(_SurfaceLaw):
@@ -139,6 +171,13 @@ class BatchIANSMC(_SurfaceLaw):
                        self.eta1, self.eta2, self.eta3, self.sign_dt, self.sigma_min,
                        self.W, self.m, self.sigma, out)
         return out
+
+    def fast(self):
+        from .mujoco_step import LAW_IANSMC
+
+        return _fast(LAW_IANSMC, (self.neg_eta, self.phi, self.use_sign, self.u_max, self.eta1, self.eta2, self.eta3,
+                                  self.sign_dt, self.sigma_min), self.sc, self.pc,
+                     A=(self.W, self.m, self.sigma, _E2))
 
 
 class BatchNNSMC(_SurfaceLaw):
@@ -169,6 +208,15 @@ class BatchNNSMC(_SurfaceLaw):
         self.started = True
         return out
 
+    def fast(self):
+        from .mujoco_step import LAW_NNSMC
+
+        if not self.started:  # the first call differs (no previous step): Python makes it
+            return None
+        return _fast(LAW_NNSMC, (self.neg_K, self.phi, self.use_sign, float(self.dt), self.gamma, True),
+                     self.sc, self.pc, V1=self.scale, V2=self.w2, M2=self.centres,
+                     A=(self.W, _E2, _E2, self.prev_phi), B=(self.prev_s, self.prev_u, self.prev_gs, self.prev_pp, _E1))
+
 
 class BatchLQR(BatchController):
     """``lqr``: ``u = -K e`` with the clipped position error."""
@@ -186,6 +234,11 @@ class BatchLQR(BatchController):
         out = np.empty(len(y))
         kernels.lqr(self.k, float(self.yd), self.e_max, y, v, th, w, self.u_max, out)
         return out
+
+    def fast(self):
+        from .mujoco_step import LAW_LQR
+
+        return _fast(LAW_LQR, (float(self.yd), self.e_max, self.u_max), V1=self.k)
 
 
 class BatchSTSMC(_SurfaceLaw):
@@ -207,6 +260,12 @@ class BatchSTSMC(_SurfaceLaw):
         kernels.stsmc(self.sc, self.pc, y, v, th, w, *(trig or trig_of(th)), self.neg_k1, self.k2, float(self.dt), self.u_max,
                       self.wint, out)
         return out
+
+    def fast(self):
+        from .mujoco_step import LAW_STSMC
+
+        return _fast(LAW_STSMC, (self.neg_k1, self.k2, float(self.dt), self.u_max), self.sc, self.pc,
+                     B=(_E1, _E1, _E1, _E1, self.wint))
 
 
 BATCHED: dict[str, type[BatchController]] = {

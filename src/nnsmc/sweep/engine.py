@@ -34,6 +34,7 @@ from ..metrics import METRIC_KEYS
 from .batch_controllers import make_batch_controller, trig_of
 from .batch_model import BatchAnalyticPlant
 from .kernels import all_finite, state_ok
+from .mujoco_step import GROUP_SIZE, RANGE_DONE, TIME_STUCK
 from .spec import SweepSpec, Trial, build_spec
 from .streaming import Accumulators, late_start_row
 
@@ -73,22 +74,48 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
     lim = theta_limit if (theta_limit is not None and ctrl.stabilising) else math.inf
     rail_lim = rail if rail is not None else math.inf
     u = np.zeros(n)
+    u_pending = None  # a force the law already computed for step k (its state has advanced)
 
     def finish(sel: Arr, diverged: bool, t_fail: float | None, reasons: Sequence[str | None]) -> None:
         for j, (i, m) in enumerate(zip(sel.tolist(), acc.finish(sel, dt, diverged))):
             out[int(ids[i])] = {**m, "diverged": diverged, "t_fail": t_fail, "reason": reasons[j], "rows": acc.rows}
 
     def compact(keep: Arr) -> None:
-        nonlocal ids, u
+        nonlocal ids, u, u_pending
         ids = ids[keep]
         u = u[keep]
+        if u_pending is not None:
+            u_pending = u_pending[keep]
         plant.take(keep)
         ctrl.take(keep)
         acc.take(keep)
 
+    def fault_after_step(k_next: int) -> bool:
+        """Stop the trials the plant faulted in the step just taken; False when none is left."""
+        f = plant.fault()
+        if f is not None:
+            mask, reasons = f
+            finish(np.flatnonzero(mask), True, k_next * dt, reasons)
+            compact(~mask)
+        return bool(len(ids))
+
+    # the MuJoCo plant runs whole steps of this loop in compiled code (mujoco_step.run_steps)
+    # until the loop needs Python; what it does per step is exactly the body below
+    fast_forward = getattr(plant, "fast_forward", None)
     fault = plant.fault()  # MuJoCo may warn while computing the initial state
+    k = 0
     # numpy's error state is per thread: the drivers set it around each step (a loop may move between threads)
-    for k in range(n_steps + 1):
+    while k <= n_steps:
+        if fast_forward is not None and fault is None and u_pending is None and 0 < k < n_steps:
+            k1, how, u_pending = fast_forward(k, n_steps, ctrl, acc, u, th_lim=lim, rail=rail_lim,
+                                              control_every=control_every)
+            if k1 > k:
+                k = k1
+                yield  # another group may take the thread
+                if not fault_after_step(k):
+                    break
+                if how == RANGE_DONE or how == TIME_STUCK:
+                    continue  # nothing pending at step k: fast again (or the last step)
         t = k * dt
         y, v, th, w = plant.state()
         # one compiled pass; an overflowing sum of finite values only sends the step to the exact masks
@@ -116,7 +143,10 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
         fault = None
         trig = trig_of(th)  # shared by the law and the analytic plant's first RK4 stage
         if k % control_every == 0:
-            u = ctrl(t, y, v, th, w, trig)
+            if u_pending is not None:  # computed by the compiled loop at this very step
+                u, u_pending = u_pending, None
+            else:
+                u = ctrl(t, y, v, th, w, trig)
             if not all_finite(u):
                 badu = ~np.isfinite(u)
                 if badu.any():
@@ -135,14 +165,9 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
         plant.step_begin(u, k, trig)
         yield
         plant.step_end()
-        fault = plant.fault()
-        if fault is not None:
-            mask, reasons = fault
-            finish(np.flatnonzero(mask), True, (k + 1) * dt, reasons)
-            compact(~mask)
-            fault = None
-            if not len(ids):
-                break
+        k += 1
+        if not fault_after_step(k):
+            break
     plant.close()
     return out
 
@@ -159,39 +184,36 @@ def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial], nthread: int = 1)
     return BatchAnalyticPlant(params, scens, x0, dt)
 
 
-# groups of a threaded MuJoCo chunk per thread: 1, 2 and 4 measured alike (docs/sweeps.md §9); more
-# groups would balance a slow core better but pay the per-step Python work once more per group
-GROUPS_PER_THREAD = 1
-
-
 def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
     """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``.
 
-    With the MuJoCo plant and ``nthread > 1`` the trials are split into
-    ``GROUPS_PER_THREAD * nthread`` groups, each a single-threaded
-    :class:`mujoco.batch.Batch` with its own closed loop; ``nthread`` Python threads
-    take the groups' steps from one queue (:func:`_drive_threads`) and never wait for
-    each other.  MuJoCo's step and the kernels release the GIL.  (One batch on ``nthread`` threads waits at every step for its slowest
-    thread, and the controllers then ran while all its threads waited.)  A trial's
-    result does not depend on its group or thread, so the outcomes are the same bits
-    either way (the tests compare them).
+    With the MuJoCo plant the trials are split into groups of at most
+    :data:`~nnsmc.sweep.mujoco_step.GROUP_SIZE`, each with its own closed loop,
+    which runs whole stretches of steps in compiled code
+    (:func:`nnsmc.sweep.mujoco_step.run_steps`); ``nthread`` Python threads take
+    the groups from one queue (:func:`_drive_threads`) and never wait for each
+    other, and the compiled code releases the GIL.  Small groups keep their models
+    and data in the core's cache, and a core slowed by other load only takes fewer
+    groups (docs/sweeps.md §9).  A trial's result does not depend on its group or
+    thread, so the outcomes are the same bits either way (the tests compare them).
     """
     cfg = spec.configs[controller]
     n_steps, dt = cfg.n_steps, spec.run["dt"]
     kw = dict(dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"], rail=spec.run["rail"],
               control_every=cfg.control_every)
-    threaded = spec.plant == "mujoco" and nthread > 1 and len(trials) > 1
+    grouped = spec.plant == "mujoco"
 
     def loop(group: Sequence[Trial], late: Arr):
         # built on its first step, so that the threads compile the groups' models in parallel
-        plant = make_batch_plant(spec, group, 1 if threaded else nthread)
+        plant = make_batch_plant(spec, group, nthread)
         return (yield from _closed_loop(plant, make_batch_controller(cfg, len(group)), n_steps, late_start=late,
                                         **kw))
 
     def once(group: Sequence[Trial], late: Arr) -> list[dict[str, Any]]:
-        if not threaded or len(group) < 2:
+        n_groups = min(len(group), max(nthread, -(-len(group) // GROUP_SIZE))) if grouped else 1
+        if n_groups < 2:
             return _drive(loop(group, late))
-        parts = np.array_split(np.arange(len(group)), min(len(group), GROUPS_PER_THREAD * nthread))
+        parts = np.array_split(np.arange(len(group)), n_groups)
         gens = [loop([group[i] for i in idx], late[idx]) for idx in parts]
         return [r for part in _drive_threads(gens, nthread) for r in part]
 

@@ -1,16 +1,17 @@
-"""Many MuJoCo twins stepped together by :mod:`mujoco.batch`, one model per sampled plant.
+"""Many MuJoCo twins stepped together, one model and one ``MjData`` per sampled plant.
 
 Each trial's model is compiled by :func:`nnsmc.plants.mujoco_plant.build_model`
 from its true parameters, exactly as ``nnsmc run --plant mujoco`` compiles its
-one model; :class:`mujoco.batch.Batch` (``set_models``) steps them, and the
-controllers run between the steps (compiled kernels, :mod:`nnsmc.sweep.kernels`).
-:func:`nnsmc.sweep.engine.run_trials` gives each thread its own single-threaded
-batch.
+one model.  MuJoCo's ``mj_step`` is called from compiled code
+(:mod:`nnsmc.sweep.mujoco_step`), which also runs whole stretches of the
+closed loop; :func:`nnsmc.sweep.engine.run_trials` splits a chunk into small
+groups, one plant each, that its threads share.
 
 **Disturbances.**  The single-run plant adds the scenario's accelerations
 through ``mjcb_passive``, which MuJoCo calls at every RK4 stage with the stage's
-state and time.  :mod:`mujoco.batch` accepts only C callbacks, so a Python
-callback is not available here; the closest honest equivalent used is:
+state and time.  That callback is one per process, and a Python one would run,
+holding the GIL, at every stage of every trial; the closest honest equivalent
+used here is:
 
 * ``d1`` (a constant acceleration of ``y``) is the x component of each model's
   gravity: uniform gravity along the slider gives the generalised force
@@ -98,7 +99,12 @@ def release_memory() -> None:
 
 
 class BatchMujocoPlant:
-    """The plant protocol of :mod:`nnsmc.sweep.engine` over a :class:`mujoco.batch.Batch`.
+    """The plant protocol of :mod:`nnsmc.sweep.engine`: one ``MjData`` per trial, stepped from compiled code.
+
+    Every trial has its own model and data; :func:`nnsmc.sweep.mujoco_step.step_all`
+    calls MuJoCo's ``mj_step`` on each (the calls ``mujoco.batch`` makes), and
+    :meth:`fast_forward` runs whole steps of the engine's loop in compiled code
+    (:func:`nnsmc.sweep.mujoco_step.run_steps`).
 
     Parameters
     ----------
@@ -109,7 +115,8 @@ class BatchMujocoPlant:
     dt, yd : float
         Time step and target (the target only moves the visual marker).
     nthread : int
-        Threads of the batch (including the caller's).
+        Accepted for the engine's protocol; a plant is stepped by one thread at a time
+        (the engine runs groups of trials on its threads).
     """
 
     name = "mujoco"
@@ -117,11 +124,12 @@ class BatchMujocoPlant:
     def __init__(self, params: Sequence[CartPoleParams], scenarios: Sequence[Scenario], x0: Arr, dt: float,
                  yd: float = 2.0, nthread: int = 1) -> None:
         import mujoco
-        from mujoco import batch as mjb
 
         from ..plants.mujoco_plant import POINT_INERTIA, build_model
+        from .mujoco_step import mujoco_functions
 
         self._mujoco = mujoco
+        self._fns = mujoco_functions()
         self.dt = float(dt)
         self.models = []
         lean = lean_model_path()
@@ -130,36 +138,53 @@ class BatchMujocoPlant:
             model.opt.gravity[0] = sc.d1  # d1 on y_ddot, exact at every stage (module docstring)
             self.models.append(model)
         n = len(self.models)
-        self.batch = mjb.Batch(self.models[0], n, nthread=max(1, int(nthread)))
-        self.batch.set_models(self.models)
-        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
-        b = self.batch
-        self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        self.qfrc = b.bind("qfrc_applied")
-        self.time = b.bind("time")
+        m0 = self.models[0]
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.spec_out = int(full)
+        nstate = mujoco.mj_stateSize(m0, full)
+        if (m0.nq, m0.nv, m0.nu, nstate) != (2, 2, 1, 5):  # time, qpos, qvel: the twin's layout
+            raise ValueError(f"the batched MuJoCo plant needs the cart-pole twin (nq = nv = 2, nu = 1); "
+                             f"got nq={m0.nq}, nv={m0.nv}, nu={m0.nu}, state size {nstate}")
+        self.datas = [mujoco.MjData(m) for m in self.models]
+        self.mp = np.array([m._address for m in self.models], dtype=np.int64)
+        self.dp = np.array([d._address for d in self.datas], dtype=np.int64)
+        # rows (time, y, theta, y_dot, theta_dot) and (ctrl, qfrc_applied[2]): MuJoCo's state layouts
+        self.st = np.zeros((n, nstate))
+        self.cq = np.zeros((n, 3))
+        self.time, self.qpos, self.qvel = self.st[:, 0], self.st[:, 1:3], self.st[:, 3:5]
+        self.ctrl, self.qfrc = self.cq[:, 0:1], self.cq[:, 1:3]
         x0 = np.asarray(x0, dtype=float).reshape(-1, 4)
-        self.qpos[:, 0], self.qpos[:, 1] = x0[:, 0], x0[:, 2]
-        self.qvel[:, 0], self.qvel[:, 1] = x0[:, 1], x0[:, 3]
-        b.forward()
+        for i, (m, d) in enumerate(zip(self.models, self.datas)):
+            d.qpos[0], d.qpos[1] = x0[i, 0], x0[i, 2]
+            d.qvel[0], d.qvel[1] = x0[i, 1], x0[i, 3]
+            mujoco.mj_forward(m, d)
+            mujoco.mj_getState(m, d, self.st[i], full)
         self.scen = BatchScenario(scenarios)
         sc = self.scen
         self.disturbed = sc.use_d2 or sc.use_fu1 or sc.use_fu2  # d1 is in the gravity
+        ctrl_bits = mujoco.mjtState.mjSTATE_CTRL
+        # qfrc_applied stays 0 without disturbances: then only the force is written
+        self.spec_in = int(ctrl_bits | mujoco.mjtState.mjSTATE_QFRC_APPLIED) if self.disturbed else int(ctrl_bits)
+        if not self.disturbed:
+            self.cq = np.ascontiguousarray(self.cq[:, :1])
+            self.ctrl, self.qfrc = self.cq[:, 0:1], np.zeros((n, 2))
         self.yv_prev = np.zeros(n)  # y_dot of the previous step (mujoco_prepare keeps it)
         # the twin's mass matrix: [[M+m, ml cos], [ml cos, J' + m l^2]] with MuJoCo's tiny J' for J = 0
         pc = PlantConstants.of(params)
         self.Mm = pc.M + pc.m
         self.ml = pc.ml
         self.I = np.where(pc.J > 0, pc.J, POINT_INERTIA) + pc.ml * pc.lc
-        self.ids = np.arange(n, dtype=np.int32)
+        self.ids = np.arange(n, dtype=np.int64)
         self.all = True
         self.last_time = self.time.copy()
+        self._bad = np.zeros(n, dtype=np.bool_)
         self._steps = 0
         self.n_warn = self._warning_counts()
         bad = self.n_warn > 0  # MuJoCo warned while computing the initial state
         self._fault = (bad, [self._warnings(int(s)) for s in np.flatnonzero(bad)]) if bad.any() else None
 
     def _warning_counts(self) -> Arr:
-        return self.batch.warning[:, :, 1].sum(axis=1)  # mjWarningStat: (lastinfo, number)
+        return np.array([int(d.warning.number.sum()) for d in self.datas], dtype=np.int64)
 
     def _rows(self):
         return slice(None) if self.all else self.ids
@@ -182,26 +207,68 @@ class BatchMujocoPlant:
 
     def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
         """Write the controls and disturbances and step."""
+        from .mujoco_step import step_all
+
         self._prepare(u, k)
-        self.batch.step(None if self.all else self.ids)
+        step_all(self._fns, self.mp, self.dp, self.ids, self.all, len(self.ids), self.cq, self.st, self.spec_in,
+                 self.spec_out)
 
     def step_end(self) -> None:
         """Detect the trials MuJoCo reset in the step."""
+        bad = self._bad[:len(self.ids)]
+        ok = time_advanced(self.ids, self.all, self.time, self.last_time, bad)
+        self._after_steps(1, ok, bad)
+
+    def _after_steps(self, steps: int, ok: bool, bad: Arr) -> None:
         # MuJoCo resets a bad state (time back to 0) and counts a warning.  Every warning
         # a finite control can cause comes with a reset, so time is the per-step test and
         # the counters are read only to name the fault (and every 256 steps, to be sure).
-        bad = np.empty(len(self.ids), dtype=np.bool_)
-        ok = time_advanced(self.ids, self.all, self.time, self.last_time, bad)
-        self._steps += 1
+        self._steps += steps
         if ok and self._steps % 256:
             return
         r = self._rows()
         counts = self._warning_counts()[r]
-        bad |= counts > self.n_warn[r]
+        bad = bad | (counts > self.n_warn[r])
         self.n_warn[r] = counts
         if bad.any():
             sims = (np.arange(len(self.models)) if self.all else self.ids)[bad]
             self._fault = (bad, [self._warnings(int(s)) for s in sims])
+
+    def fast_forward(self, k: int, k_last: int, ctrl, acc, u: Arr, *, th_lim: float, rail: float,
+                     control_every: int) -> tuple[int, int, Arr | None]:
+        """Run whole steps ``k, k+1, ...`` (at most to ``k_last``) of the engine's loop in compiled code.
+
+        Stops where the loop needs Python: at a warning count (every 256 steps), when
+        a trial may fail, or at ``k_last``.  Returns ``(k_next, how, u_pending)``:
+        steps ``k .. k_next - 1`` are complete (metrics rows confirmed, ``u`` updated in
+        place); ``u_pending`` is the law's output at ``k_next`` when it was not finite
+        (``how`` is :data:`~nnsmc.sweep.mujoco_step.BAD_FORCE`; the law's state has
+        advanced, so the loop must use it rather than call the law again).
+        """
+        from .mujoco_step import BAD_FORCE, TIME_STUCK, run_steps
+
+        fast = ctrl.fast()
+        n = len(self.ids)
+        k_end = min(k_last, k + 256 - self._steps % 256)
+        if fast is None or n == 0 or k_end <= k:
+            return k, -1, None
+        sc = self.scen
+        unew = np.empty(n)
+        bad = self._bad[:n]
+        kind, P, scv, pcv, V1, V2, M2, A, B = fast
+        k1, how = run_steps(self._fns, self.mp, self.dp, self.ids, self.all, self.st, self.cq, self.qpos, self.qvel,
+                            self.time, self.ctrl, self.qfrc, self.spec_in, self.spec_out, self.last_time, bad,
+                            k, k_end, control_every, self.dt, th_lim, rail, u, unew,
+                            kind, P, scv, pcv, V1, V2, M2, A, B,
+                            acc.rows, acc.yd, acc.band, acc.prev, acc.s1, acc.s2, acc.u_max, acc.u_prev2, acc.tv,
+                            acc.theta_max, acc.late_max, acc.late_start, acc.last_out,
+                            self.yv_prev, sc.values, self.Mm, self.ml, self.I, self.disturbed, sc.use_fu1,
+                            sc.use_d2, sc.use_fu2)
+        acc.rows += k1 - k
+        stepped = k1 - k
+        if stepped:
+            self._after_steps(stepped, how != TIME_STUCK, bad if how == TIME_STUCK else np.zeros(n, dtype=np.bool_))
+        return k1, how, (unew if how == BAD_FORCE else None)
 
     def fault(self) -> tuple[Arr, list[str]] | None:
         """Trials whose simulation MuJoCo reset or warned about in the last step (then cleared)."""
@@ -211,8 +278,9 @@ class BatchMujocoPlant:
     def _warnings(self, sim: int) -> str:
         mujoco = self._mujoco
         found = []
+        counts = self.datas[sim].warning.number
         for i in range(int(mujoco.mjtWarning.mjNWARNING)):
-            n = int(self.batch.warning[sim, i, 1])  # mjWarningStat: (lastinfo, number)
+            n = int(counts[i])
             if n:
                 found.append(f"{mujoco.mjtWarning(i).name} x{n}")
         return ("MuJoCo warning: " + ", ".join(found)) if found else "MuJoCo reset the simulation"
@@ -225,7 +293,8 @@ class BatchMujocoPlant:
         self.scen.take(keep)
 
     def close(self) -> None:
-        """Drop the batch, its bound arrays and the models (the engine calls it at the end)."""
+        """Drop the data, the state arrays and the models (the engine calls it at the end)."""
         self.qpos = self.qvel = self.ctrl = self.qfrc = self.time = None  # type: ignore[assignment]
-        self.batch = None
+        self.st = self.cq = None  # type: ignore[assignment]
+        self.datas = []
         self.models = []
