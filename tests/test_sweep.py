@@ -334,6 +334,35 @@ def test_mujoco_compiled_loop_hands_a_non_finite_force_and_a_warning_to_python(m
     assert all(0.0 < t < 1.0 for t in t_fail)
 
 
+def test_raw_mujoco_data_counts_warnings_as_the_bindings_do():
+    # the plant's mjData have no Python wrapper: their warning counts are read at the offset the
+    # bindings' own MjData.warning view has; a huge force warns (BADCTRL) in both the same way
+    import mujoco
+
+    from nnsmc.plants.mujoco_plant import model_path
+    from nnsmc.sweep.mujoco_step import mujoco_functions, mujoco_library, step_all, warning_counts
+
+    m = mujoco.MjModel.from_xml_path(str(model_path()))
+    lib, fns = mujoco_library(), mujoco_functions()
+    raw = lib.mj_makeData(m._address)
+    try:
+        d = mujoco.MjData(m)
+        n_warning = int(mujoco.mjtWarning.mjNWARNING)
+        assert warning_counts(raw, n_warning).tolist() == d.warning.number.tolist() == [0] * n_warning
+        st, cq = np.zeros((1, 5)), np.full((1, 1), 1e12)
+        for _ in range(3):
+            d.ctrl[0] = 1e12
+            mujoco.mj_step(m, d)
+            step_all(fns, np.array([m._address]), np.array([raw]), np.zeros(1, dtype=np.int64), True, 1, cq, st,
+                     int(mujoco.mjtState.mjSTATE_CTRL), int(mujoco.mjtState.mjSTATE_FULLPHYSICS))
+        counts = warning_counts(raw, n_warning)
+        assert counts.tolist() == d.warning.number.tolist()
+        assert counts[int(mujoco.mjtWarning.mjWARN_BADCTRL)] > 0
+        assert np.array_equal(st[0], np.concatenate([[d.time], d.qpos, d.qvel]))
+    finally:
+        lib.mj_deleteData(raw)
+
+
 def test_mujoco_groups_give_the_same_bits_whatever_their_size(monkeypatch):
     from nnsmc.sweep import engine
 

@@ -87,6 +87,24 @@ def lean_model_path() -> Path:
         return _LEAN
 
 
+_LEAN_SPEC = None
+
+
+def lean_model_spec():
+    """The lean MJCF parsed once per process (thread-safe); each model compiles a ``copy()`` of it.
+
+    Parsing the file took about as long as compiling it (~0.4 ms each per model).
+    """
+    global _LEAN_SPEC
+    path = lean_model_path()
+    with _LEAN_LOCK:
+        if _LEAN_SPEC is None or _LEAN_SPEC[0] != path:
+            from ..plants.mujoco_plant import load_spec
+
+            _LEAN_SPEC = (path, load_spec(path))
+        return _LEAN_SPEC[1]
+
+
 def release_memory() -> None:
     """Give freed heap back to the system (glibc keeps it after the models of a chunk are freed)."""
     import ctypes
@@ -126,15 +144,18 @@ class BatchMujocoPlant:
         import mujoco
 
         from ..plants.mujoco_plant import POINT_INERTIA, build_model
-        from .mujoco_step import mujoco_functions
+        from .mujoco_step import mujoco_functions, mujoco_library
 
         self._mujoco = mujoco
         self._fns = mujoco_functions()
+        lib = self._lib = mujoco_library()
         self.dt = float(dt)
         self.models = []
+        self.dp = np.zeros(0, dtype=np.int64)  # nothing to free until the data exist
         lean = lean_model_path()
+        template = lean_model_spec()
         for p, sc in zip(params, scenarios):
-            model = build_model(p, dt, yd, path=lean)
+            model = build_model(p, dt, yd, path=lean, template=template)
             model.opt.gravity[0] = sc.d1  # d1 on y_ddot, exact at every stage (module docstring)
             self.models.append(model)
         n = len(self.models)
@@ -145,20 +166,28 @@ class BatchMujocoPlant:
         if (m0.nq, m0.nv, m0.nu, nstate) != (2, 2, 1, 5):  # time, qpos, qvel: the twin's layout
             raise ValueError(f"the batched MuJoCo plant needs the cart-pole twin (nq = nv = 2, nu = 1); "
                              f"got nq={m0.nq}, nv={m0.nv}, nu={m0.nu}, state size {nstate}")
-        self.datas = [mujoco.MjData(m) for m in self.models]
         self.mp = np.array([m._address for m in self.models], dtype=np.int64)
-        self.dp = np.array([d._address for d in self.datas], dtype=np.int64)
+        dp = [lib.mj_makeData(int(a)) for a in self.mp]
+        if not all(dp):
+            for a in dp:
+                if a:
+                    lib.mj_deleteData(a)
+            raise MemoryError(f"MuJoCo could not allocate the data of {n} simulations")
+        self.dp = np.array(dp, dtype=np.int64)
+        self._n_warning = int(mujoco.mjtWarning.mjNWARNING)
         # rows (time, y, theta, y_dot, theta_dot) and (ctrl, qfrc_applied[2]): MuJoCo's state layouts
         self.st = np.zeros((n, nstate))
         self.cq = np.zeros((n, 3))
         self.time, self.qpos, self.qvel = self.st[:, 0], self.st[:, 1:3], self.st[:, 3:5]
         self.ctrl, self.qfrc = self.cq[:, 0:1], self.cq[:, 1:3]
         x0 = np.asarray(x0, dtype=float).reshape(-1, 4)
-        for i, (m, d) in enumerate(zip(self.models, self.datas)):
-            d.qpos[0], d.qpos[1] = x0[i, 0], x0[i, 2]
-            d.qvel[0], d.qvel[1] = x0[i, 1], x0[i, 3]
-            mujoco.mj_forward(m, d)
-            mujoco.mj_getState(m, d, self.st[i], full)
+        self.qpos[:, 0], self.qpos[:, 1] = x0[:, 0], x0[:, 2]
+        self.qvel[:, 0], self.qvel[:, 1] = x0[:, 1], x0[:, 3]
+        for i in range(n):  # the reset data at time 0, with the trial's start, then forward
+            row = self.st[i].ctypes.data
+            lib.mj_setState(int(self.mp[i]), int(self.dp[i]), row, self.spec_out)
+            lib.mj_forward(int(self.mp[i]), int(self.dp[i]))
+            lib.mj_getState(int(self.mp[i]), int(self.dp[i]), row, self.spec_out)
         self.scen = BatchScenario(scenarios)
         sc = self.scen
         self.disturbed = sc.use_d2 or sc.use_fu1 or sc.use_fu2  # d1 is in the gravity
@@ -184,7 +213,9 @@ class BatchMujocoPlant:
         self._fault = (bad, [self._warnings(int(s)) for s in np.flatnonzero(bad)]) if bad.any() else None
 
     def _warning_counts(self) -> Arr:
-        return np.array([int(d.warning.number.sum()) for d in self.datas], dtype=np.int64)
+        from .mujoco_step import warning_counts
+
+        return np.array([int(warning_counts(int(a), self._n_warning).sum()) for a in self.dp], dtype=np.int64)
 
     def _rows(self):
         return slice(None) if self.all else self.ids
@@ -276,10 +307,12 @@ class BatchMujocoPlant:
         return f
 
     def _warnings(self, sim: int) -> str:
+        from .mujoco_step import warning_counts
+
         mujoco = self._mujoco
         found = []
-        counts = self.datas[sim].warning.number
-        for i in range(int(mujoco.mjtWarning.mjNWARNING)):
+        counts = warning_counts(int(self.dp[sim]), self._n_warning)
+        for i in range(self._n_warning):
             n = int(counts[i])
             if n:
                 found.append(f"{mujoco.mjtWarning(i).name} x{n}")
@@ -293,8 +326,14 @@ class BatchMujocoPlant:
         self.scen.take(keep)
 
     def close(self) -> None:
-        """Drop the data, the state arrays and the models (the engine calls it at the end)."""
+        """Free the data, drop the state arrays and the models (the engine calls it at the end; idempotent)."""
+        dp, self.dp = self.dp, np.zeros(0, dtype=np.int64)
+        for a in dp.tolist():
+            self._lib.mj_deleteData(a)
         self.qpos = self.qvel = self.ctrl = self.qfrc = self.time = None  # type: ignore[assignment]
         self.st = self.cq = None  # type: ignore[assignment]
-        self.datas = []
         self.models = []
+
+    def __del__(self) -> None:  # a loop that stopped on an error never reached close()
+        if len(getattr(self, "dp", ())):
+            self.close()

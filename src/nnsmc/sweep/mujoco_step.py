@@ -1,8 +1,9 @@
 """MuJoCo's own C step called from compiled code: the closed loop of a MuJoCo group without Python.
 
-The batched MuJoCo plant (:mod:`nnsmc.sweep.mujoco_batch`) keeps one ``MjData``
-per trial and steps it by calling ``mj_step`` of the very ``libmujoco`` the
-``mujoco`` package loaded, through its address.  Two pieces:
+The batched MuJoCo plant (:mod:`nnsmc.sweep.mujoco_batch`) keeps one ``mjData``
+per trial (made by ``mj_makeData``: no Python wrapper, which cost ~0.8 ms a
+trial to build) and steps it by calling ``mj_step`` of the very ``libmujoco``
+the ``mujoco`` package loaded, through its address.  Two pieces:
 
 * :func:`step_all` writes every active trial's force (and held disturbance)
   with ``mj_setState``, calls ``mj_step`` and reads the new state back with
@@ -87,12 +88,14 @@ def _call4(typingctx, fn, a, b, c, d):
     return sig, codegen
 
 
+_LIB: ctypes.CDLL | None = None
 _FNS: np.ndarray | None = None
-_FNS_LOCK = threading.Lock()
+_WARN: tuple[int, int] | None = None
+_LOCK = threading.Lock()
 
 
-def mujoco_functions() -> np.ndarray:
-    """Addresses of ``mj_step``, ``mj_setState``, ``mj_getState`` in the ``mujoco`` package's own library.
+def mujoco_library() -> ctypes.CDLL:
+    """The ``mujoco`` package's own ``libmujoco`` (already loaded by it: the same copy, the same symbols).
 
     Raises
     ------
@@ -100,9 +103,9 @@ def mujoco_functions() -> np.ndarray:
         When the library cannot be found next to the package (a build that links it
         statically); the message says so.
     """
-    global _FNS
-    with _FNS_LOCK:
-        if _FNS is None:
+    global _LIB
+    with _LOCK:
+        if _LIB is None:
             import mujoco
 
             here = Path(mujoco.__file__).parent
@@ -111,14 +114,56 @@ def mujoco_functions() -> np.ndarray:
             if not found:
                 raise RuntimeError(f"the MuJoCo library was not found next to the mujoco package ({here}); "
                                    "the batched MuJoCo plant calls mj_step from compiled code and needs it")
-            # the package has already loaded it: this is the same copy, the same symbols
             lib = ctypes.CDLL(str(found[0]))
+            lib.mj_makeData.argtypes = [ctypes.c_void_p]
+            lib.mj_makeData.restype = ctypes.c_void_p
+            lib.mj_deleteData.argtypes = [ctypes.c_void_p]
+            lib.mj_deleteData.restype = None
+            lib.mj_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+            lib.mj_forward.restype = None
+            for name in ("mj_setState", "mj_getState"):
+                getattr(lib, name).argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+                getattr(lib, name).restype = None
+            _LIB = lib
+        return _LIB
 
+
+def mujoco_functions() -> np.ndarray:
+    """Addresses of ``mj_step``, ``mj_setState``, ``mj_getState`` (for :func:`step_all`, :func:`run_steps`)."""
+    global _FNS
+    lib = mujoco_library()
+    with _LOCK:
+        if _FNS is None:
             def addr(name: str) -> int:
                 return int(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
 
             _FNS = np.array([addr("mj_step"), addr("mj_setState"), addr("mj_getState")], dtype=np.int64)
         return _FNS
+
+
+def warning_layout() -> tuple[int, int]:
+    """(byte offset of ``warning[0].number`` in ``mjData``, byte stride between warnings).
+
+    Taken from the bindings' own view of ``MjData.warning.number`` of a throw-away
+    data, so it is this MuJoCo version's layout, not a hard-coded one.
+    """
+    global _WARN
+    with _LOCK:
+        if _WARN is None:
+            import mujoco
+
+            d = mujoco.MjData(mujoco.MjModel.from_xml_string("<mujoco/>"))
+            w = d.warning.number
+            _WARN = (int(w.ctypes.data) - int(d._address), int(w.strides[0]))
+        return _WARN
+
+
+def warning_counts(data_address: int, n_warning: int) -> np.ndarray:
+    """``warning[i].number`` of the ``mjData`` at ``data_address`` (int32, one per warning kind)."""
+    off, stride = warning_layout()
+    words = stride // 4
+    buf = (ctypes.c_int32 * (n_warning * words)).from_address(data_address + off)
+    return np.ctypeslib.as_array(buf)[::words].copy()
 
 
 @njit(**_JIT)
