@@ -71,7 +71,7 @@ def rollout_ceiling(spec, nthread: int = 2, block: int = 2000) -> float:
 
     trials = [spec.trial(i) for i in range(spec.n)]
     plant = BatchMujocoPlant([t.params for t in trials], [t.scenario for t in trials],
-                             np.array([t.x0 for t in trials]), spec.run["dt"], nthread=1)
+                             np.array([t.x0 for t in trials]), spec.run["dt"])
     models = plant.models
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -109,7 +109,8 @@ def cpu_split(spec, controller: str, steps: int = 1000) -> tuple[float, float]:
     """
     from nnsmc.sweep.batch_controllers import make_batch_controller
     from nnsmc.sweep.engine import make_batch_plant, simulate_batch
-    from nnsmc.sweep.mujoco_step import GROUP_SIZE, step_all
+    from nnsmc.sweep.kernels import step_all
+    from nnsmc.sweep.mujoco_step import GROUP_SIZE
     from nnsmc.sweep.streaming import late_start_row
 
     trials = [spec.trial(i) for i in range(spec.n)]
@@ -117,13 +118,13 @@ def cpu_split(spec, controller: str, steps: int = 1000) -> tuple[float, float]:
     dt = spec.run["dt"]
     total = mj = 0.0
     for g in groups:  # each group's loop, then its MuJoCo part alone, back to back
-        plant = make_batch_plant(spec, [trials[i] for i in g], 1)
+        plant = make_batch_plant(spec, [trials[i] for i in g])
         ctrl = make_batch_controller(spec.configs[controller], len(g))
         t0 = time.process_time()
         simulate_batch(plant, ctrl, steps, dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"],
                        late_start=np.full(len(g), late_start_row(steps + 1, dt)))
         total += time.process_time() - t0
-        p = make_batch_plant(spec, [trials[i] for i in g], 1)
+        p = make_batch_plant(spec, [trials[i] for i in g])
         t0 = time.process_time()
         for _ in range(steps):
             step_all(p._fns, p.mp, p.dp, p.ids, p.all, len(p.ids), p.cq, p.st, p.spec_in, p.spec_out)
@@ -269,8 +270,10 @@ def main() -> int:
                      f"({'met' if rm >= 0.8 else 'not met'}) | {med(d['analytic']):.3g} | **{ra:.1f}** {goal_a} |")
     lines += ["", "Where the MuJoCo sweep's time goes, in CPU time per step of all 256 trials on one thread (less "
               "disturbed by other processes than the wall-clock ratios above; medians): each group's closed loop "
-              "timed whole, then its MuJoCo calls alone (`mj_setState`, `mj_step`, `mj_getState` per trial); the "
-              "difference is the loop's own work (state checks, law, metrics, disturbances).", "",
+              "timed whole, then its MuJoCo calls alone (`mj_setState`, `mj_step`, `mj_getState` per trial, zero "
+              "force, so a different trajectory); the difference is the loop's own work (state checks, law, metrics, "
+              "disturbances).  It is the difference of two measurements of ~2-3 ms each: values below ~50 µs are "
+              "within their noise.", "",
               "| controller | loop's own work per step [µs] | MuJoCo calls per step [µs] | MuJoCo / (MuJoCo + loop) |",
               "|---|---:|---:|---:|"]
     for c in CONTROLLERS:

@@ -284,6 +284,25 @@ def _python_loop_only(monkeypatch):
     monkeypatch.setattr(BatchMujocoPlant, "fast_forward", None)
 
 
+def _record_stretches(monkeypatch) -> list[tuple[int, int, int]]:
+    """``(k, k_next, how)`` of every compiled stretch that took at least one step."""
+    import threading
+
+    from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
+
+    seen, lock, real = [], threading.Lock(), BatchMujocoPlant.fast_forward
+
+    def spy(self, k, *args, **kwargs):
+        k1, how, pending = real(self, k, *args, **kwargs)
+        if k1 > k:
+            with lock:
+                seen.append((k, k1, how))
+        return k1, how, pending
+
+    monkeypatch.setattr(BatchMujocoPlant, "fast_forward", spy)
+    return seen
+
+
 # trials that fall (theta limit), are thrown by MuJoCo (tiny cart mass: bad acceleration, reset)
 # or survive, with all of the paper's disturbances, over several 256-step warning counts
 FAILING = ["scenario=unmatched", "duration=0.8", 'randomize.theta0={dist="choice",values=[0.05,1.4,0.2]}',
@@ -291,20 +310,33 @@ FAILING = ["scenario=unmatched", "duration=0.8", 'randomize.theta0={dist="choice
            'randomize.d2_phase={dist="uniform",low=0.0,high=6.28}']
 
 
-@pytest.mark.parametrize("controller", ALL + ("none", "sine"))
-def test_mujoco_compiled_loop_gives_the_python_loop_bits(controller, monkeypatch):
-    # mujoco_step.run_steps runs whole steps of engine._closed_loop; it must be the same loop
-    spec = load_spec(None, controllers=[controller], n=12, seed=3, plant="mujoco", sets=FAILING)
+@pytest.mark.parametrize("controller, period", [(c, None) for c in ALL + ("none", "sine")]
+                         + [("iansmc", 0.005), ("nnsmc", 0.003)])
+def test_mujoco_compiled_loop_gives_the_python_loop_bits(controller, period, monkeypatch):
+    # kernels.run_steps runs whole steps of engine._closed_loop; it must be the same loop,
+    # also with the force held over several steps (control_period)
+    from nnsmc.sweep.kernels import RANGE_DONE, STATE_CHECK, TIME_STUCK
+
+    sets = FAILING + ([f"control_period={period}"] if period else [])
+    spec = load_spec(None, controllers=[controller], n=12, seed=3, plant="mujoco", sets=sets)
+    assert spec.configs[controller].control_every == (round(period / 0.001) if period else 1)
     trials = [spec.trial(i) for i in range(spec.n)]
-    fast = run_trials(spec, controller, trials, nthread=2)
+    with monkeypatch.context() as mp:
+        stretches = _record_stretches(mp)
+        fast = run_trials(spec, controller, trials, nthread=2)
     with monkeypatch.context() as mp:
         _python_loop_only(mp)
         slow = run_trials(spec, controller, trials, nthread=1)
     assert fast == slow
     reasons = {(r["reason"] or "").split(" ")[0] for r in fast}
     assert "" in reasons and len(reasons) > 1  # some trials survive, some fail
-    if controller in ("none", "sine"):  # no theta limit: MuJoCo's own resets end them
+    hows = {how for _, _, how in stretches}
+    assert RANGE_DONE in hows  # the compiled path ran, to a warning count or to the last step
+    if controller in ("none", "sine"):  # no theta limit: MuJoCo's own resets end them, found mid-stretch
         assert any("mjWARN_BAD" in (r["reason"] or "") for r in fast)
+        assert TIME_STUCK in hows
+    else:  # the falls are found mid-stretch
+        assert STATE_CHECK in hows
 
 
 def test_mujoco_compiled_loop_hands_a_non_finite_force_and_a_warning_to_python(monkeypatch):
@@ -318,12 +350,17 @@ def test_mujoco_compiled_loop_hands_a_non_finite_force_and_a_warning_to_python(m
         c.k = np.array([0.0, 0.0, 1e308, 1e308])
         return c
 
+    from nnsmc.sweep.kernels import BAD_FORCE
+
     monkeypatch.setattr(engine, "make_batch_controller", huge_lqr)
     spec = load_spec(None, controllers=["lqr"], n=6, seed=3, plant="mujoco",
                      sets=["scenario=unmatched", "duration=1.0",
                            'randomize.theta0={dist="choice",values=[0.05,1.4,0.2]}'])
     trials = [spec.trial(i) for i in range(spec.n)]
-    fast = run_trials(spec, "lqr", trials, nthread=2)
+    with monkeypatch.context() as mp:
+        stretches = _record_stretches(mp)
+        fast = run_trials(spec, "lqr", trials, nthread=2)
+    assert BAD_FORCE in {how for _, _, how in stretches}  # the overflow was met inside a stretch
     with monkeypatch.context() as mp:
         _python_loop_only(mp)
         assert run_trials(spec, "lqr", trials, nthread=1) == fast
@@ -340,7 +377,8 @@ def test_raw_mujoco_data_counts_warnings_as_the_bindings_do():
     import mujoco
 
     from nnsmc.plants.mujoco_plant import model_path
-    from nnsmc.sweep.mujoco_step import mujoco_functions, mujoco_library, step_all, warning_counts
+    from nnsmc.sweep.kernels import step_all
+    from nnsmc.sweep.mujoco_step import mujoco_functions, mujoco_library, warning_counts
 
     m = mujoco.MjModel.from_xml_path(str(model_path()))
     lib, fns = mujoco_library(), mujoco_functions()

@@ -181,18 +181,18 @@ def _apply_unmodelled(spec: mujoco.MjSpec, slider_name: str | None, hinge_name: 
 
 def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path: str | Path | None = None,
                 integrator: str = "rk4", *, rail_friction: float | None = None, hinge_damping: float | None = None,
-                end_stops: float | None = None, template: mujoco.MjSpec | None = None) -> mujoco.MjModel:
+                end_stops: float | None = None, parsed: mujoco.MjSpec | None = None) -> mujoco.MjModel:
     """Compile the twin with the given physical parameters (and optional unmodelled dynamics).
 
     The parameters are written into the :class:`mujoco.MjSpec` and the model is
     recompiled: writing ``model.body_mass`` alone can be silently ignored by
     derived quantities (STYLE.md).  ``rail_friction`` [N], ``hinge_damping``
-    [N m s/rad] and ``end_stops`` [m] are off (``None``) by default.  ``template``:
-    the file at ``path`` already parsed (:func:`load_spec`); a copy of it is edited,
-    which saves parsing the file again for each of many models.
+    [N m s/rad] and ``end_stops`` [m] are off (``None``) by default.  ``parsed``:
+    the file at ``path`` already parsed (:func:`load_spec`, or a copy of it), edited
+    here in place instead of parsing the file again (for many models).
     """
     _check_dt(dt)
-    spec = template.copy() if template is not None else load_spec(path)
+    spec = parsed if parsed is not None else load_spec(path)
     try:
         cart, pole = spec.body("cart"), spec.body("pole")
         rod, bob = spec.geom("rod"), spec.geom("bob")

@@ -15,7 +15,7 @@ trials and advances the internal state exactly where the scalar ``__call__``
 does, in one call of a compiled kernel (:mod:`nnsmc.sweep.kernels`, which
 says what differs from the scalar arithmetic: rounding only); ``take(keep)``
 drops the trials that left the batch.  ``fast()`` gives the same kernel and
-arguments to the compiled MuJoCo loop (:func:`nnsmc.sweep.mujoco_step.law`), or
+arguments to the compiled MuJoCo loop (:func:`nnsmc.sweep.kernels.law`), or
 ``None`` while the law cannot run there (``nnsmc`` before its first call).
 """
 
@@ -69,7 +69,7 @@ class BatchController:
         raise NotImplementedError
 
     def fast(self) -> tuple | None:
-        """``(kind, P, sc, pc, V1, V2, M2, A, B)`` of :func:`nnsmc.sweep.mujoco_step.law`, or ``None``."""
+        """``(kind, P, sc, pc, V1, V2, M2, A, B)`` of :func:`nnsmc.sweep.kernels.law`, or ``None``."""
         return None
 
 
@@ -106,7 +106,7 @@ class BatchNone(BatchController):
         return np.zeros_like(y)
 
     def fast(self):
-        from .mujoco_step import LAW_NONE
+        from .kernels import LAW_NONE
 
         return _fast(LAW_NONE, ())
 
@@ -119,7 +119,7 @@ class BatchSine(BatchController):
         return np.full_like(y, c._a * math.sin(c._w * t))
 
     def fast(self):
-        from .mujoco_step import LAW_SINE
+        from .kernels import LAW_SINE
 
         return _fast(LAW_SINE, (self.scalar._a, self.scalar._w))
 
@@ -141,7 +141,7 @@ class BatchSMC(_SurfaceLaw):
         return out
 
     def fast(self):
-        from .mujoco_step import LAW_SMC
+        from .kernels import LAW_SMC
 
         return _fast(LAW_SMC, (self.neg_eta, self.phi, self.use_sign, self.u_max), self.sc, self.pc)
 
@@ -173,7 +173,7 @@ class BatchIANSMC(_SurfaceLaw):
         return out
 
     def fast(self):
-        from .mujoco_step import LAW_IANSMC
+        from .kernels import LAW_IANSMC
 
         return _fast(LAW_IANSMC, (self.neg_eta, self.phi, self.use_sign, self.u_max, self.eta1, self.eta2, self.eta3,
                                   self.sign_dt, self.sigma_min), self.sc, self.pc,
@@ -209,7 +209,7 @@ class BatchNNSMC(_SurfaceLaw):
         return out
 
     def fast(self):
-        from .mujoco_step import LAW_NNSMC
+        from .kernels import LAW_NNSMC
 
         if not self.started:  # the first call differs (no previous step): Python makes it
             return None
@@ -236,7 +236,7 @@ class BatchLQR(BatchController):
         return out
 
     def fast(self):
-        from .mujoco_step import LAW_LQR
+        from .kernels import LAW_LQR
 
         return _fast(LAW_LQR, (float(self.yd), self.e_max, self.u_max), V1=self.k)
 
@@ -262,7 +262,7 @@ class BatchSTSMC(_SurfaceLaw):
         return out
 
     def fast(self):
-        from .mujoco_step import LAW_STSMC
+        from .kernels import LAW_STSMC
 
         return _fast(LAW_STSMC, (self.neg_k1, self.k2, float(self.dt), self.u_max), self.sc, self.pc,
                      B=(_E1, _E1, _E1, _E1, self.wint))

@@ -34,7 +34,8 @@ from ..metrics import METRIC_KEYS
 from .batch_controllers import make_batch_controller, trig_of
 from .batch_model import BatchAnalyticPlant
 from .kernels import all_finite, state_ok
-from .mujoco_step import GROUP_SIZE, RANGE_DONE, TIME_STUCK
+from .kernels import RANGE_DONE, TIME_STUCK
+from .mujoco_step import GROUP_SIZE
 from .spec import SweepSpec, Trial, build_spec
 from .streaming import Accumulators, late_start_row
 
@@ -99,7 +100,7 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
             compact(~mask)
         return bool(len(ids))
 
-    # the MuJoCo plant runs whole steps of this loop in compiled code (mujoco_step.run_steps)
+    # the MuJoCo plant runs whole steps of this loop in compiled code (kernels.run_steps)
     # until the loop needs Python; what it does per step is exactly the body below
     fast_forward = getattr(plant, "fast_forward", None)
     fault = plant.fault()  # MuJoCo may warn while computing the initial state
@@ -172,7 +173,7 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
     return out
 
 
-def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial], nthread: int = 1) -> Any:
+def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial]) -> Any:
     dt = spec.run["dt"]
     x0 = np.array([t.x0 for t in trials], dtype=float)
     params = [t.params for t in trials]
@@ -180,7 +181,7 @@ def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial], nthread: int = 1)
     if spec.plant == "mujoco":
         from .mujoco_batch import BatchMujocoPlant
 
-        return BatchMujocoPlant(params, scens, x0, dt, yd=spec.run["yd"], nthread=nthread)
+        return BatchMujocoPlant(params, scens, x0, dt, yd=spec.run["yd"])
     return BatchAnalyticPlant(params, scens, x0, dt)
 
 
@@ -190,7 +191,7 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
     With the MuJoCo plant the trials are split into groups of at most
     :data:`~nnsmc.sweep.mujoco_step.GROUP_SIZE`, each with its own closed loop,
     which runs whole stretches of steps in compiled code
-    (:func:`nnsmc.sweep.mujoco_step.run_steps`); ``nthread`` Python threads take
+    (:func:`nnsmc.sweep.kernels.run_steps`); ``nthread`` Python threads take
     the groups from one queue (:func:`_drive_threads`) and never wait for each
     other, and the compiled code releases the GIL.  Small groups keep their models
     and data in the core's cache, and a core slowed by other load only takes fewer
@@ -205,7 +206,7 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
 
     def loop(group: Sequence[Trial], late: Arr):
         # built on its first step, so that the threads compile the groups' models in parallel
-        plant = make_batch_plant(spec, group, nthread)
+        plant = make_batch_plant(spec, group)
         return (yield from _closed_loop(plant, make_batch_controller(cfg, len(group)), n_steps, late_start=late,
                                         **kw))
 

@@ -21,6 +21,11 @@ node, where the scalar controllers call a BLAS dot product; and numpy's
 numpy semantics are kept where they matter for a bad value: ``sign(NaN)`` and
 the clips propagate NaN, so a non-finite force is caught by the engine as
 before.
+
+The last section is the MuJoCo plant's compiled loop (:func:`step_all`,
+:func:`law`, :func:`run_steps`; :mod:`nnsmc.sweep.mujoco_step` says why): it
+is here, next to the laws it calls, because numba checks a cached function's
+own file only when it decides whether the cache is stale.
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")  # x / 0 gives inf or NaN, as numpy
 
@@ -193,7 +200,7 @@ def mujoco_prepare(ids, every, qpos, qvel, ctrl, qfrc, time, u, yv_prev, first, 
                    disturbed, use_fu1, use_d2, use_fu2):
     """Write the forces and, if ``disturbed``, the step's disturbance of every active simulation.
 
-    Rows ``ids[j]`` of the batch's bound arrays (all rows ``j`` if ``every``).
+    Rows ``ids[j]`` of the plant's state and input arrays (all rows ``j`` if ``every``).
     The disturbance is evaluated at the step's midpoint (docs in
     :mod:`nnsmc.sweep.mujoco_batch`) and written to ``qfrc_applied`` as
     ``M(q) a``; ``S`` (N, 6) holds ``d1 .. fu2_gain`` (d1 is the gravity, unused here).
@@ -378,3 +385,121 @@ def time_advanced(ids, every, time, last_time, bad):
             ok = False
         last_time[r] = t
     return ok
+
+
+# --- the MuJoCo plant's compiled loop (nnsmc.sweep.mujoco_step says why) ------------------
+# how run_steps stopped (the engine's loop goes on from there)
+RANGE_DONE = 0  # reached k_end: nothing is pending
+STATE_CHECK = 1  # some trial may fail at step k (non-finite, theta or rail limit): Python runs step k
+BAD_FORCE = 2  # the law gave a non-finite force at step k; its output is in `unew`, the law's state is updated
+TIME_STUCK = 3  # MuJoCo did not advance some trial's time in step k - 1 (`bad` says which)
+
+# law kinds of :func:`law` (BatchController.fast)
+LAW_NONE, LAW_SINE, LAW_SMC, LAW_IANSMC, LAW_NNSMC, LAW_LQR, LAW_STSMC = range(7)
+
+@intrinsic
+def _call2(typingctx, fn, a, b):
+    """``fn(a, b)`` for a C function ``void fn(void*, void*)`` at address ``fn``."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [i64, i64]).as_pointer())
+        builder.call(f, [args[1], args[2]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _call4(typingctx, fn, a, b, c, d):
+    """``fn(a, b, c, (int) d)`` for a C function ``void fn(void*, void*, void*, int)``."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        i64, i32 = ir.IntType(64), ir.IntType(32)
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [i64, i64, i64, i32]).as_pointer())
+        builder.call(f, [args[1], args[2], args[3], builder.trunc(args[4], i32)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(**_JIT)
+def step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out):
+    """One ``mj_step`` of each active simulation: forces in from ``cq``, state out to ``st`` (rows)."""
+    for j in range(n):
+        r = j if every else ids[j]
+        _call4(fns[1], mp[r], dp[r], cq[r:].ctypes.data, spec_in)
+        _call2(fns[0], mp[r], dp[r])
+        _call4(fns[2], mp[r], dp[r], st[r:].ctypes.data, spec_out)
+
+
+@njit(**_JIT)
+def law(kind, P, sc, pc, V1, V2, M2, A, B, t, y, v, th, w, S, C, out):
+    """The force of every active trial under the batched controller ``kind`` (its ``fast()`` arguments).
+
+    The same kernels as the controllers' ``__call__`` (:mod:`nnsmc.sweep.batch_controllers`),
+    with the same arguments, so the forces and the adaptive states are the same bits.
+    """
+    if kind == LAW_NONE:
+        for i in range(out.shape[0]):
+            out[i] = 0.0
+    elif kind == LAW_SINE:
+        f = P[0] * math.sin(P[1] * t)
+        for i in range(out.shape[0]):
+            out[i] = f
+    elif kind == LAW_SMC:
+        smc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], out)
+    elif kind == LAW_IANSMC:
+        iansmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], P[5], P[6], P[7], P[8],
+               A[0], A[1], A[2], out)
+    elif kind == LAW_NNSMC:
+        nnsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2, P[5] != 0.0,
+              A[0], B[0], B[1], B[2], A[3], B[3], out)
+    elif kind == LAW_LQR:
+        lqr(V1, P[0], P[1], y, v, th, w, P[2], out)
+    else:  # LAW_STSMC
+        stsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2], P[3], B[4], out)
+
+
+@njit(**_JIT)
+def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, qfrc, spec_in, spec_out, last_time, bad,
+              k0, k_end, control_every, dt, th_lim, rail, u, unew,
+              kind, P, sc, pc, V1, V2, M2, A, B,
+              rows0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out,
+              yv_prev, dist, Mm, ml, inertia, disturbed, use_fu1, use_d2, use_fu2):
+    """Steps ``k0 .. k_end - 1`` of the engine's loop for one group; returns ``(k, how)``.
+
+    Each step is the Python loop's, in its order: read the state, check it
+    (:func:`state_ok`), sin/cos, the law every ``control_every`` steps, its
+    finiteness, the metrics row (:func:`confirm`, row ``rows0 + k - k0``), the
+    disturbances (:func:`mujoco_prepare`), :func:`step_all` and MuJoCo's time
+    check.  ``how`` is one of :data:`RANGE_DONE`, :data:`STATE_CHECK`,
+    :data:`BAD_FORCE`, :data:`TIME_STUCK`; steps ``k0 .. k - 1`` are complete.
+    """
+    n = u.shape[0]
+    y, v, th, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    S, C = np.empty(n), np.empty(n)
+    for k in range(k0, k_end):
+        for j in range(n):
+            r = j if every else ids[j]
+            y[j], th[j] = qpos[r, 0], qpos[r, 1]
+            v[j], w[j] = qvel[r, 0], qvel[r, 1]
+        if not state_ok(y, v, th, w, th_lim, rail):
+            return k, STATE_CHECK
+        sincos(th, S, C)
+        if k % control_every == 0:
+            law(kind, P, sc, pc, V1, V2, M2, A, B, k * dt, y, v, th, w, S, C, unew)
+            if not all_finite(unew):
+                return k, BAD_FORCE
+            for j in range(n):
+                u[j] = unew[j]
+        confirm(rows0 + k - k0, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
+                late_start, last_out)
+        mujoco_prepare(ids, every, qpos, qvel, ctrl, qfrc, time, u, yv_prev, k == 0, dt, dist, Mm, ml, inertia,
+                       disturbed, use_fu1, use_d2, use_fu2)
+        step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out)
+        if not time_advanced(ids, every, time, last_time, bad):
+            return k + 1, TIME_STUCK
+    return k_end, RANGE_DONE

@@ -91,9 +91,10 @@ _LEAN_SPEC = None
 
 
 def lean_model_spec():
-    """The lean MJCF parsed once per process (thread-safe); each model compiles a ``copy()`` of it.
+    """A fresh copy of the lean MJCF, parsed once per process (thread-safe: copied under the lock).
 
-    Parsing the file took about as long as compiling it (~0.4 ms each per model).
+    Parsing the file took about as long as compiling it (~0.4 ms each per model);
+    a copy takes ~0.02 ms.
     """
     global _LEAN_SPEC
     path = lean_model_path()
@@ -102,7 +103,7 @@ def lean_model_spec():
             from ..plants.mujoco_plant import load_spec
 
             _LEAN_SPEC = (path, load_spec(path))
-        return _LEAN_SPEC[1]
+        return _LEAN_SPEC[1].copy()
 
 
 def release_memory() -> None:
@@ -119,10 +120,10 @@ def release_memory() -> None:
 class BatchMujocoPlant:
     """The plant protocol of :mod:`nnsmc.sweep.engine`: one ``MjData`` per trial, stepped from compiled code.
 
-    Every trial has its own model and data; :func:`nnsmc.sweep.mujoco_step.step_all`
+    Every trial has its own model and data; :func:`nnsmc.sweep.kernels.step_all`
     calls MuJoCo's ``mj_step`` on each (the calls ``mujoco.batch`` makes), and
     :meth:`fast_forward` runs whole steps of the engine's loop in compiled code
-    (:func:`nnsmc.sweep.mujoco_step.run_steps`).
+    (:func:`nnsmc.sweep.kernels.run_steps`).
 
     Parameters
     ----------
@@ -132,15 +133,15 @@ class BatchMujocoPlant:
         Initial states ``(y, y_dot, theta, theta_dot)``.
     dt, yd : float
         Time step and target (the target only moves the visual marker).
-    nthread : int
-        Accepted for the engine's protocol; a plant is stepped by one thread at a time
-        (the engine runs groups of trials on its threads).
+
+    A plant is stepped by one thread at a time; the engine runs groups of trials,
+    one plant each, on its threads.
     """
 
     name = "mujoco"
 
     def __init__(self, params: Sequence[CartPoleParams], scenarios: Sequence[Scenario], x0: Arr, dt: float,
-                 yd: float = 2.0, nthread: int = 1) -> None:
+                 yd: float = 2.0) -> None:
         import mujoco
 
         from ..plants.mujoco_plant import POINT_INERTIA, build_model
@@ -153,9 +154,8 @@ class BatchMujocoPlant:
         self.models = []
         self.dp = np.zeros(0, dtype=np.int64)  # nothing to free until the data exist
         lean = lean_model_path()
-        template = lean_model_spec()
         for p, sc in zip(params, scenarios):
-            model = build_model(p, dt, yd, path=lean, template=template)
+            model = build_model(p, dt, yd, path=lean, parsed=lean_model_spec())
             model.opt.gravity[0] = sc.d1  # d1 on y_ddot, exact at every stage (module docstring)
             self.models.append(model)
         n = len(self.models)
@@ -167,13 +167,8 @@ class BatchMujocoPlant:
             raise ValueError(f"the batched MuJoCo plant needs the cart-pole twin (nq = nv = 2, nu = 1); "
                              f"got nq={m0.nq}, nv={m0.nv}, nu={m0.nu}, state size {nstate}")
         self.mp = np.array([m._address for m in self.models], dtype=np.int64)
-        dp = [lib.mj_makeData(int(a)) for a in self.mp]
-        if not all(dp):
-            for a in dp:
-                if a:
-                    lib.mj_deleteData(a)
-            raise MemoryError(f"MuJoCo could not allocate the data of {n} simulations")
-        self.dp = np.array(dp, dtype=np.int64)
+        # (an allocation failure is a MuJoCo error: its handler ends the process, mujoco_step)
+        self.dp = np.array([lib.mj_makeData(int(a)) for a in self.mp], dtype=np.int64)
         self._n_warning = int(mujoco.mjtWarning.mjNWARNING)
         # rows (time, y, theta, y_dot, theta_dot) and (ctrl, qfrc_applied[2]): MuJoCo's state layouts
         self.st = np.zeros((n, nstate))
@@ -194,9 +189,6 @@ class BatchMujocoPlant:
         ctrl_bits = mujoco.mjtState.mjSTATE_CTRL
         # qfrc_applied stays 0 without disturbances: then only the force is written
         self.spec_in = int(ctrl_bits | mujoco.mjtState.mjSTATE_QFRC_APPLIED) if self.disturbed else int(ctrl_bits)
-        if not self.disturbed:
-            self.cq = np.ascontiguousarray(self.cq[:, :1])
-            self.ctrl, self.qfrc = self.cq[:, 0:1], np.zeros((n, 2))
         self.yv_prev = np.zeros(n)  # y_dot of the previous step (mujoco_prepare keeps it)
         # the twin's mass matrix: [[M+m, ml cos], [ml cos, J' + m l^2]] with MuJoCo's tiny J' for J = 0
         pc = PlantConstants.of(params)
@@ -238,7 +230,7 @@ class BatchMujocoPlant:
 
     def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
         """Write the controls and disturbances and step."""
-        from .mujoco_step import step_all
+        from .kernels import step_all
 
         self._prepare(u, k)
         step_all(self._fns, self.mp, self.dp, self.ids, self.all, len(self.ids), self.cq, self.st, self.spec_in,
@@ -273,16 +265,20 @@ class BatchMujocoPlant:
         a trial may fail, or at ``k_last``.  Returns ``(k_next, how, u_pending)``:
         steps ``k .. k_next - 1`` are complete (metrics rows confirmed, ``u`` updated in
         place); ``u_pending`` is the law's output at ``k_next`` when it was not finite
-        (``how`` is :data:`~nnsmc.sweep.mujoco_step.BAD_FORCE`; the law's state has
+        (``how`` is :data:`~nnsmc.sweep.kernels.BAD_FORCE`; the law's state has
         advanced, so the loop must use it rather than call the law again).
         """
-        from .mujoco_step import BAD_FORCE, TIME_STUCK, run_steps
+        from .kernels import BAD_FORCE, TIME_STUCK, run_steps
 
         fast = ctrl.fast()
         n = len(self.ids)
         k_end = min(k_last, k + 256 - self._steps % 256)
         if fast is None or n == 0 or k_end <= k:
             return k, -1, None
+        # the compiled loop indexes these without bounds checks (and without the GIL)
+        per_trial = (u, acc.prev[0], acc.late_start, self.yv_prev, self.Mm, self.scen.values, *fast[7], *fast[8])
+        if any(len(a) not in (0, n) for a in per_trial if a.ndim) or len(u) != n or len(acc.late_start) != n:
+            raise RuntimeError(f"batched MuJoCo plant: per-trial arrays out of step with its {n} trials")
         sc = self.scen
         unew = np.empty(n)
         bad = self._bad[:n]
@@ -298,7 +294,7 @@ class BatchMujocoPlant:
         acc.rows += k1 - k
         stepped = k1 - k
         if stepped:
-            self._after_steps(stepped, how != TIME_STUCK, bad if how == TIME_STUCK else np.zeros(n, dtype=np.bool_))
+            self._after_steps(stepped, how != TIME_STUCK, bad)  # bad: the last step's time check
         return k1, how, (unew if how == BAD_FORCE else None)
 
     def fault(self) -> tuple[Arr, list[str]] | None:
@@ -332,6 +328,7 @@ class BatchMujocoPlant:
             self._lib.mj_deleteData(a)
         self.qpos = self.qvel = self.ctrl = self.qfrc = self.time = None  # type: ignore[assignment]
         self.st = self.cq = None  # type: ignore[assignment]
+        self.mp = np.zeros(0, dtype=np.int64)
         self.models = []
 
     def __del__(self) -> None:  # a loop that stopped on an error never reached close()
