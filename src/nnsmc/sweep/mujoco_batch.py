@@ -41,7 +41,8 @@ import numpy as np
 from ..model import CartPoleParams
 from ..scenarios import Scenario
 from .batch_model import BatchScenario, PlantConstants
-from .kernels import mujoco_prepare, time_advanced
+from .kernels import BAD_FORCE, TIME_STUCK, mujoco_prepare, run_steps, step_all, time_advanced
+from .mujoco_step import mujoco_functions, mujoco_library, warning_counts
 
 Arr = np.ndarray
 
@@ -121,7 +122,7 @@ class BatchMujocoPlant:
     """The plant protocol of :mod:`nnsmc.sweep.engine`: one ``MjData`` per trial, stepped from compiled code.
 
     Every trial has its own model and data; :func:`nnsmc.sweep.kernels.step_all`
-    calls MuJoCo's ``mj_step`` on each (the calls ``mujoco.batch`` makes), and
+    calls MuJoCo's ``mj_step`` on each (the trajectory is ``nnsmc run``'s, bit for bit: tested), and
     :meth:`fast_forward` runs whole steps of the engine's loop in compiled code
     (:func:`nnsmc.sweep.kernels.run_steps`).
 
@@ -145,7 +146,6 @@ class BatchMujocoPlant:
         import mujoco
 
         from ..plants.mujoco_plant import POINT_INERTIA, build_model
-        from .mujoco_step import mujoco_functions, mujoco_library
 
         self._mujoco = mujoco
         self._fns = mujoco_functions()
@@ -204,10 +204,9 @@ class BatchMujocoPlant:
         bad = self.n_warn > 0  # MuJoCo warned while computing the initial state
         self._fault = (bad, [self._warnings(int(s)) for s in np.flatnonzero(bad)]) if bad.any() else None
 
-    def _warning_counts(self) -> Arr:
-        from .mujoco_step import warning_counts
-
-        return np.array([int(warning_counts(int(a), self._n_warning).sum()) for a in self.dp], dtype=np.int64)
+    def _warning_counts(self, rows=slice(None)) -> Arr:
+        """Total warning count of the simulations ``rows``."""
+        return np.array([int(warning_counts(int(a), self._n_warning).sum()) for a in self.dp[rows]], dtype=np.int64)
 
     def _rows(self):
         return slice(None) if self.all else self.ids
@@ -230,8 +229,6 @@ class BatchMujocoPlant:
 
     def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
         """Write the controls and disturbances and step."""
-        from .kernels import step_all
-
         self._prepare(u, k)
         step_all(self._fns, self.mp, self.dp, self.ids, self.all, len(self.ids), self.cq, self.st, self.spec_in,
                  self.spec_out)
@@ -250,7 +247,7 @@ class BatchMujocoPlant:
         if ok and self._steps % 256:
             return
         r = self._rows()
-        counts = self._warning_counts()[r]
+        counts = self._warning_counts(r)
         bad = bad | (counts > self.n_warn[r])
         self.n_warn[r] = counts
         if bad.any():
@@ -268,8 +265,6 @@ class BatchMujocoPlant:
         (``how`` is :data:`~nnsmc.sweep.kernels.BAD_FORCE`; the law's state has
         advanced, so the loop must use it rather than call the law again).
         """
-        from .kernels import BAD_FORCE, TIME_STUCK, run_steps
-
         fast = ctrl.fast()
         n = len(self.ids)
         k_end = min(k_last, k + 256 - self._steps % 256)
@@ -303,8 +298,6 @@ class BatchMujocoPlant:
         return f
 
     def _warnings(self, sim: int) -> str:
-        from .mujoco_step import warning_counts
-
         mujoco = self._mujoco
         found = []
         counts = warning_counts(int(self.dp[sim]), self._n_warning)

@@ -7,8 +7,8 @@ the ``mujoco`` package loaded, through its address.  Two pieces:
 
 * :func:`~nnsmc.sweep.kernels.step_all` writes every active trial's force (and held disturbance)
   with ``mj_setState``, calls ``mj_step`` and reads the new state back with
-  ``mj_getState``: the same calls ``mujoco.batch`` makes, on the same data,
-  so the trajectory is the same bits (the tests compare it with ``nnsmc run``);
+  ``mj_getState``; the data are never reset or restored between steps, so the
+  trajectory is ``nnsmc run``'s, bit for bit (the tests compare them);
 * :func:`~nnsmc.sweep.kernels.run_steps` runs whole steps of the engine's loop
   (:func:`nnsmc.sweep.engine._closed_loop`) for one group of trials: state
   checks, the control law (:func:`~nnsmc.sweep.kernels.law`), the streaming metrics, the
@@ -35,7 +35,7 @@ address and can be cached on disk.
 MuJoCo *errors* (not warnings) raised inside these calls go to MuJoCo's default
 handler, which ends the process, where the bindings would raise: none can arise
 for the twin the plant accepts (no contacts, a 13 MB arena of which a step uses
-~1 kB).
+560 bytes, measured).
 """
 
 from __future__ import annotations
