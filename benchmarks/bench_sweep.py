@@ -1,18 +1,20 @@
-"""Sweep throughput and memory (issue 5), written to BENCHMARKS.md between its bench_sweep markers.
+"""Sweep throughput and memory (issues 5 and 12), written to BENCHMARKS.md between its bench_sweep markers.
 
 For smc-sat, iansmc and nnsmc, measured side by side, in interleaved rounds:
 
 * **MuJoCo ceiling**: ``mujoco.rollout`` replaying open-loop steps (zero force)
   of the very models a 256-trial sweep compiles (one per sampled plant, RK4,
-  1 ms), from the same initial states, for 10 s, on 2 threads;
+  1 ms), from the same initial states, for 10 s, on 2 threads; and the
+  **same-physics ceiling**, the same rollout with the disturbance parameters in
+  its data, so that MuJoCo also runs the disturbance callback the sweep runs;
 * **MuJoCo sweep**: ``run_sweep`` of those 256 trials x 10 s (the default
   robustness randomisation on the MuJoCo plant, all of the paper's
   disturbances) on the same 2 threads (16 groups of 16 trials, each stepped in
   compiled stretches, shared by the threads); the whole sweep is timed (spec, 256 model compilations,
-  stepping, controllers, part and results files); goal >= 0.8 x the ceiling,
-  the ceiling measured just before and just after it (their mean);
+  stepping, controllers, part and results files); goal >= 0.9 x the same-physics
+  ceiling, the ceilings measured just before and just after it (their mean);
 * **analytic sweep**: ``run_sweep`` of 8192 trials x 10 s on 2 worker processes
-  (4 chunks of 2048), timed whole (process start included); goal >= 20 x the MuJoCo
+  (4 chunks of 2048), timed whole (process start included); goal >= 25 x the MuJoCo
   ceiling for smc-sat and iansmc;
 * **memory**: a 10 000-trial sweep in a fresh process (``nnsmc sweep``, 2
   workers); peak resident set of the parent and of the largest worker
@@ -62,11 +64,17 @@ def analytic_spec(controller: str, n: int = 8192, duration: float = 10.0):
     return load_spec(spec_path(), controllers=[controller], n=n, chunk=2048, sets=[f"duration={duration}"])
 
 
-def rollout_ceiling(spec, nthread: int = 2, block: int = 2000) -> float:
-    """Trial-steps/s of mujoco.rollout on the sweep's own models and initial states."""
+def rollout_ceiling(spec, nthread: int = 2, block: int = 2000, disturbed: bool = False) -> float:
+    """Trial-steps/s of mujoco.rollout on the sweep's own models and initial states.
+
+    ``disturbed``: the rollout's data carry a trial's disturbance parameters, so MuJoCo
+    steps the same physics as the sweep, the disturbance callback's four evaluations a
+    step included (the parameters' values do not change the cost).
+    """
     import mujoco
     from mujoco import rollout
 
+    from nnsmc.plants.mujoco_disturbance import N_USERDATA, userdata
     from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
 
     trials = [spec.trial(i) for i in range(spec.n)]
@@ -74,6 +82,9 @@ def rollout_ceiling(spec, nthread: int = 2, block: int = 2000) -> float:
                              np.array([t.x0 for t in trials]), spec.run["dt"])
     models = plant.models
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
+    if disturbed:
+        for d in datas:
+            d.userdata[:N_USERDATA] = userdata(trials[0].scenario, trials[0].params.L)
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     size = mujoco.mj_stateSize(models[0], kind)
     state0 = np.zeros((spec.n, size))
@@ -210,7 +221,8 @@ def main() -> int:
     import mujoco
 
     load0 = os.getloadavg()[0]
-    rows: dict[str, dict[str, list[float]]] = {c: {"ceiling": [], "ceiling_a": [], "mujoco": [], "analytic": [],
+    rows: dict[str, dict[str, list[float]]] = {c: {"ceiling": [], "ceiling_a": [], "ceiling_d": [], "mujoco": [],
+                                                   "analytic": [],
                                                    "py": [], "mj": []}
                                                for c in CONTROLLERS}
     for r in range(args.rounds):
@@ -218,20 +230,22 @@ def main() -> int:
             ms, an = mujoco_spec(c), analytic_spec(c)
             # each sweep is bracketed by two ceilings (their mean is its reference): the speed of
             # this shared machine drifts by tens of per cent within minutes
-            c0 = rollout_ceiling(ms)
+            c0, d0 = rollout_ceiling(ms), rollout_ceiling(ms, disturbed=True)
             mj = sweep_rate(ms, workers=2)  # one chunk: runs here, on 2 threads
-            c1 = rollout_ceiling(ms)
+            d1, c1 = rollout_ceiling(ms, disturbed=True), rollout_ceiling(ms)
             a = sweep_rate(an, workers=2)
             c2 = rollout_ceiling(ms)
-            ceil, ceil_a = 0.5 * (c0 + c1), 0.5 * (c1 + c2)
+            ceil, ceil_a, ceil_d = 0.5 * (c0 + c1), 0.5 * (c1 + c2), 0.5 * (d0 + d1)
             rows[c]["ceiling"].append(ceil)
+            rows[c]["ceiling_d"].append(ceil_d)
             rows[c]["ceiling_a"].append(ceil_a)
             rows[c]["mujoco"].append(mj)
             rows[c]["analytic"].append(a)
             py, mjc = cpu_split(ms, c)
             rows[c]["py"].append(py)
             rows[c]["mj"].append(mjc)
-            print(f"round {r + 1} {c}: ceiling {ceil:.4g}, mujoco sweep {mj:.4g} ({mj / ceil:.3f}x), "
+            print(f"round {r + 1} {c}: ceiling {ceil:.4g} (same physics {ceil_d:.4g}), mujoco sweep {mj:.4g} "
+                  f"({mj / ceil:.3f}x; {mj / ceil_d:.3f}x the same physics), "
                   f"analytic sweep {a:.4g} ({a / ceil_a:.1f}x) trial-steps/s", flush=True)
     mem = {"analytic": memory("analytic", "nnsmc", 10_000, 5.0), "mujoco": memory("mujoco", "smc-sat", 10_000, 0.2)}
     print(f"memory: {mem}", flush=True)
@@ -255,19 +269,28 @@ def main() -> int:
              "`mj_step`, the groups shared by 2 threads), timed whole: spec, "
              "model compilation, stepping, controllers, disturbances, files.  **Analytic sweep**: 8192 trials on 2 worker processes (4 chunks of 2048), timed "
              "whole including process start.  Peak memory is each process's own VmHWM.", "",
-             "| controller | MuJoCo ceiling [trial-steps/s] | MuJoCo sweep [trial-steps/s] | sweep / ceiling (goal ≥ 0.8) | "
-             "analytic sweep [trial-steps/s] | analytic / ceiling (goal ≥ 20 for smc-sat, iansmc) |",
-             "|---|---:|---:|---:|---:|---:|"]
+             "The MuJoCo sweep evaluates the scenario's disturbances inside MuJoCo's step, at every RK4 stage "
+             "(one compiled `mjcb_passive`, docs/sweeps.md §6), as `nnsmc run` does.  So there are two ceilings: "
+             "the rollout of the bare models (**ceiling**, zero disturbance), and the rollout of the same physics "
+             "(**same-physics ceiling**: the rollout's data carry a trial's disturbance parameters, so MuJoCo "
+             "pays the callback's four evaluations a step too).  The goal (≥ 0.9) is judged on the same-physics "
+             "ceiling; the ratio to the bare ceiling is the whole price of the sweep, disturbances included.", "",
+             "| controller | ceiling [trial-steps/s] | same-physics ceiling | MuJoCo sweep [trial-steps/s] | sweep / "
+             "same-physics ceiling (goal ≥ 0.9) | sweep / ceiling | analytic sweep [trial-steps/s] | analytic / "
+             "ceiling (goal ≥ 25 for smc-sat, iansmc) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     verdict = {}
     for c in CONTROLLERS:
         d = rows[c]
         rm = med([m / ce for m, ce in zip(d["mujoco"], d["ceiling"])])
+        rd = med([m / ce for m, ce in zip(d["mujoco"], d["ceiling_d"])])
         ra = med([a / ce for a, ce in zip(d["analytic"], d["ceiling_a"])])
-        verdict[c] = (rm, ra)
-        goal_a = "yes" if ra >= 20 else "no"
+        verdict[c] = (rd, ra)
+        goal_a = "yes" if ra >= 25 else "no"
         goal_a = goal_a if c != "nnsmc" else "(no goal)"
-        lines.append(f"| {c} | {med(d['ceiling']):.3g} | {med(d['mujoco']):.3g} | **{rm:.2f}** "
-                     f"({'met' if rm >= 0.8 else 'not met'}) | {med(d['analytic']):.3g} | **{ra:.1f}** {goal_a} |")
+        lines.append(f"| {c} | {med(d['ceiling']):.3g} | {med(d['ceiling_d']):.3g} | {med(d['mujoco']):.3g} | "
+                     f"**{rd:.2f}** ({'met' if rd >= 0.9 else 'not met'}) | {rm:.2f} | {med(d['analytic']):.3g} | "
+                     f"**{ra:.1f}** {goal_a} |")
     lines += ["", "Where the MuJoCo sweep's time goes, in CPU time per step of all 256 trials on one thread (less "
               "disturbed by other processes than the wall-clock ratios above; medians): each group's closed loop "
               "timed whole, then its MuJoCo calls alone (`mj_setState`, `mj_step`, `mj_getState` per trial, zero "

@@ -87,12 +87,12 @@ def test_smc_sat_balances_it(make_env, scenario):
     assert idle.terminated and idle.episode_return < 100
 
 
-def test_disturbances_match_the_mujoco_plant(make_env):
-    """qfrc_applied = M(q) a held over each physics step against nnsmc's MuJoCo plant, which applies
-    it at every RK4 stage: the same closed loop (smc-sat at 1 ms, matched, mass x1.2, exact paper
-    start) agrees to 3.4e-5 rad and 3.7e-5 m over 10 s (measured; the rates to 3e-4); without
-    disturbances bit for bit."""
-    for scen, tol in (("none", 0.0), ("matched", 1e-4)):
+@pytest.mark.parametrize("scen", ["none", "matched", "unmatched"])
+def test_disturbances_match_the_mujoco_plant(make_env, scen):
+    """One disturbance semantics (issue 12): the environment and nnsmc's MuJoCo plant share the compiled
+    callback and its stage times, so the same closed loop (smc-sat at 1 ms, mass x1.2, exact paper
+    start) follows ``nnsmc run``'s trajectory bit for bit, disturbed or not."""
+    for tol in (0.0,):
         env = make_env(scen, mass_scale=1.2, control_timestep=0.001, spread=(0.0, 0.0), random=0)
         res = dmc_env.run_controller(env, "smc-sat")
         ref = nnsmc.run(nnsmc.resolve(plant="mujoco", controller="smc-sat", scenario=scen,

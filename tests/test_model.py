@@ -45,7 +45,7 @@ def eq1_solve(p: CartPoleParams, theta: float, theta_dot: float) -> tuple[float,
 
 
 def notes_closed_form(p: CartPoleParams, x3: float, x4: float) -> tuple[float, float, float, float]:
-    """The corrected eq. 3 of paper/NOTES.md, typed in again here."""
+    """The corrected eq. 3 of docs/paper.md §2, typed in again here."""
     M, m, L, g = p.M, p.m, p.L, p.g
     D = M + m * math.sin(x3) ** 2
     f1 = (m * L * x4**2 * math.sin(x3) - m * g * math.sin(x3) * math.cos(x3)) / D

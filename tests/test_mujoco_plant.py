@@ -191,24 +191,60 @@ def test_disturbance_enters_qacc_exactly():
     assert mujoco.get_mjcb_passive() is None  # close() removed the process-wide callback
 
 
-def test_second_perturbed_plant_is_refused_while_one_is_active():
-    first = MujocoPlant(PAPER, scenario("matched"), DT)
-    second = MujocoPlant(PAPER, scenario("matched"), DT)  # built before the callback is installed
-    with first:
-        first.reset((0.0, 0.0, 0.1, 0.0))
-        assert mujoco.get_mjcb_passive() is not None
-        with pytest.raises(InputError, match="mjcb_passive"):
-            second.reset((0.0, 0.0, 0.1, 0.0))
-    assert mujoco.get_mjcb_passive() is None
+def test_perturbed_plants_share_the_callback_each_with_its_own_scenario():
+    # one compiled callback, the parameters in each data's userdata: two plants stepped in turn
+    # (as a sweep's trials are) each follow their own analytic plant
+    from nnsmc.plants.analytic import AnalyticPlant
+
+    scens = [scenario("matched"), scenario("unmatched", d2_phase=1.0, push_force=40.0, push_time=0.2,
+                                           push_at="bob")]
+    plants = [MujocoPlant(PAPER.scaled(1.2), sc, DT) for sc in scens]
+    refs = [AnalyticPlant(PAPER.scaled(1.2), sc, DT) for sc in scens]
+    for p in plants + refs:
+        p.reset((0.0, 0.0, 0.1, 0.0))
+    for k in range(600):
+        u = 3.0 * math.sin(2.0 * k * DT)
+        for p in plants + refs:
+            p.step(u)
+    for p, r in zip(plants, refs):
+        assert np.max(np.abs(np.subtract(p.state(), r.state()))) < 1e-9
+        p.close()
+    moved = np.subtract(plants[0].state(), plants[1].state())
+    assert np.max(np.abs(moved)) > 1e-2  # the two scenarios really differ
+
+
+def test_a_push_at_a_stage_boundary_starts_at_the_same_stage_on_both_plants():
+    # MuJoCo's stage times are k dt + (0, dt/2, dt/2, dt) exactly (time set to k dt before a step):
+    # a push that starts at a half step, after 10 000 steps, starts at the same stage as analytically
+    from nnsmc.plants.analytic import AnalyticPlant
+
+    sc = scenario("none", push_force=25.0, push_time=10.0005, push_duration=0.0015)
+    mj, an = MujocoPlant(PAPER, sc, DT), AnalyticPlant(PAPER, sc, DT)
+    for p in (mj, an):
+        p.reset((0.0, 0.0, 0.0, 0.0))  # at rest upright: only the push moves it
+    for k in range(10_003):
+        mj.step(0.0)
+        an.step(0.0)
+    mj.close()
+    assert an.state()[1] > 1e-3  # the push happened
+    assert abs(mj.state()[1] - an.state()[1]) < 1e-9
+
+
+def test_a_python_passive_callback_of_the_users_is_not_replaced():
+    mujoco.set_mjcb_passive(lambda m, d: None)
+    try:
+        with pytest.raises(InputError, match="another mjcb_passive"):
+            MujocoPlant(PAPER, scenario("matched"), DT).reset((0.0, 0.0, 0.1, 0.0))
+    finally:
+        mujoco.set_mjcb_passive(None)
 
 
 def test_building_a_model_while_a_perturbed_plant_is_active():
-    # MjSpec.compile() fails while a Python passive callback is installed; build_model lifts it.
     with MujocoPlant(PAPER, scenario("matched"), DT) as first:
         first.reset((0.0, 0.0, 0.1, 0.0))
-        callback = mujoco.get_mjcb_passive()
         build_model(PAPER)
-        assert mujoco.get_mjcb_passive() is callback  # restored for the active plant
+        first.step(1.0)
+        assert first.fault() is None
 
 
 class Corrupter:

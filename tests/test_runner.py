@@ -164,7 +164,7 @@ def test_open_loop_none_controller_runs_to_the_end_through_the_api():
 
 
 def test_paper_surface_smc_falls_and_is_stopped_by_the_theta_limit():
-    # NOTES.md: the printed surface is inadmissible; the pendulum falls within a second.
+    # docs/paper.md §4: the printed surface is inadmissible; the pendulum falls within a second.
     result = nnsmc.run(nnsmc.resolve(controller="smc", design="paper", run_values={"duration": "2"}))
     assert result.diverged and "theta_limit" in result.reason
     assert 0.0 < result.metrics["t_fail"] < 1.0  # measured 0.582 s

@@ -3,10 +3,10 @@
 Tolerances (docs/sweeps.md): the batched analytic engine follows the scalar
 arithmetic, so its metrics equal a single run's to 1e-12 relative (measured
 <= 4e-14; what remains is the order of summation of the integrals and of the
-networks' dot products).  The MuJoCo batch is the same MuJoCo code without a
-disturbance (1e-12, measured <= 2e-14); with the scenario's disturbances, which
-the batch holds over each step instead of evaluating them at every RK4 stage,
-the continuous laws agree to 1e-4 relative (measured <= 1.2e-6).
+networks' dot products).  The MuJoCo batch is the same MuJoCo code as a single
+run, with or without the scenario's disturbances (one compiled callback at the
+same RK4 stage times): its trajectories are a single run's bit for bit, and its
+metrics agree to 1e-9 relative (what remains is the metrics' summation order).
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ from nnsmc.metrics import METRIC_KEYS
 from nnsmc.sweep.batch_controllers import BATCHED, make_batch_controller
 from nnsmc.sweep.batch_model import BatchAnalyticPlant
 from nnsmc.sweep.engine import run_trials
-from nnsmc.sweep.replay import max_relative_difference, single_run
+from nnsmc.sweep.engine import single_trial
+from nnsmc.sweep.replay import max_relative_difference
 from nnsmc.sweep.report import wilson
 from nnsmc.sweep.spec import load_spec, param_rng, run_seed
 from nnsmc.sweep.streaming import Accumulators, late_start_row
@@ -187,7 +188,7 @@ def test_analytic_batch_equals_single_runs(controller):
     spec = _random_spec("analytic", "unmatched", 3.0, (controller,))
     trials = [spec.trial(i) for i in range(spec.n)]
     for tr, b in zip(trials, run_trials(spec, controller, trials)):
-        _assert_close(b, single_run(spec, controller, tr).metrics, 1e-12)
+        _assert_close(b, single_trial(spec, controller, tr).metrics, 1e-12)
 
 
 def _batch_rows(plant, ctrl, steps: int, dt: float) -> np.ndarray:
@@ -208,7 +209,7 @@ def test_analytic_batch_steps_bit_for_bit_like_the_scalar_plant():
                                np.array([t.x0 for t in trials]), spec.run["dt"])
     rows = _batch_rows(plant, make_batch_controller(spec.configs["smc-sat"], 3), 500, spec.run["dt"])
     for j, tr in enumerate(trials):
-        assert np.array_equal(rows[:, j, :], single_run(spec, "smc-sat", tr).x[:500])
+        assert np.array_equal(rows[:, j, :], single_trial(spec, "smc-sat", tr).x[:500])
 
 
 def test_sine_and_cosine_of_the_kernels_are_those_of_math():
@@ -234,7 +235,7 @@ def test_a_diverging_trial_leaves_the_batch_and_never_changes_the_others():
     for tr, m, f in zip(trials, mixed, falls):
         if f:
             assert m["diverged"] and m["t_fail"] < 2.0
-            _assert_close(m, single_run(spec, "iansmc", tr).metrics, 1e-12)  # late max of the cut run included
+            _assert_close(m, single_trial(spec, "iansmc", tr).metrics, 1e-12)  # late max of the cut run included
 
 
 def test_mujoco_batch_without_disturbance_equals_single_runs():
@@ -242,31 +243,36 @@ def test_mujoco_batch_without_disturbance_equals_single_runs():
     trials = [spec.trial(i) for i in range(spec.n)]
     for c in spec.controllers:
         for tr, b in zip(trials, run_trials(spec, c, trials)):
-            _assert_close(b, single_run(spec, c, tr).metrics, 1e-12)
+            _assert_close(b, single_trial(spec, c, tr).metrics, 1e-12)
 
 
-def test_mujoco_batch_steps_the_single_run_model_bit_for_bit():
-    # the batch's lean model (no floor texture) and its mj_step calls give MujocoPlant's trajectory exactly
+@pytest.mark.parametrize("scenario", ["none", "unmatched"])
+def test_mujoco_batch_steps_the_single_run_model_bit_for_bit(scenario):
+    # the batch's lean model (no floor texture) and its mj_step calls give MujocoPlant's trajectory exactly,
+    # with every disturbance too: the same compiled callback at the same stage times
     from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
 
-    spec = _random_spec("mujoco", "none", 0.3, ("smc-sat",), n=3)
+    spec = _random_spec("mujoco", scenario, 0.3, ("smc-sat",), n=3)
     trials = [spec.trial(i) for i in range(3)]
     plant = BatchMujocoPlant([t.params for t in trials], [t.scenario for t in trials],
                              np.array([t.x0 for t in trials]), spec.run["dt"])
     rows = _batch_rows(plant, make_batch_controller(spec.configs["smc-sat"], 3), 300, spec.run["dt"])
     for j, tr in enumerate(trials):
-        assert np.array_equal(rows[:, j, :], single_run(spec, "smc-sat", tr).x[:300])
+        assert np.array_equal(rows[:, j, :], single_trial(spec, "smc-sat", tr).x[:300])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["matched", "unmatched"])
-def test_mujoco_batch_with_disturbances_is_within_its_tolerance(scenario):
-    spec = _random_spec("mujoco", scenario, 5.0, ("smc-sat", "iansmc", "nnsmc"), n=3)
+def test_disturbed_mujoco_sweep_trials_replay_as_single_runs(scenario):
+    # issue 12: one disturbance semantics, so a disturbed trial and its --index replay (nnsmc run's code)
+    # agree to 1e-9 relative on every metric (measured: 0, or the metrics' own rounding, <= 1e-12)
+    spec = _random_spec("mujoco", scenario, 5.0, ALL, n=3)
     trials = [spec.trial(i) for i in range(spec.n)]
     for c in spec.controllers:
         for tr, b in zip(trials, run_trials(spec, c, trials)):
-            single = single_run(spec, c, tr).metrics
-            assert max_relative_difference(b, single) < 1e-4, (c, tr.index)
+            single = single_trial(spec, c, tr).metrics
+            assert max_relative_difference(b, single) <= 1e-9, (c, tr.index)
+            assert b["diverged"] == single["diverged"] and b["reason"] == single["reason"]
 
 
 def test_mujoco_trials_split_over_threads_give_the_same_bits():

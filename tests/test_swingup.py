@@ -91,8 +91,9 @@ class _Probe(Controller):
 def test_caught_controller_is_reset_and_sees_theta_wrapped(monkeypatch):
     monkeypatch.setitem(REGISTRY, _Probe.name, _Probe)
     _Probe.calls, _Probe.resets = [], 0
+    probe = _Probe({}, CartPoleParams(), 0.001, 2.0)  # injected, as nnsmc.runner.make_controller does
     ctrl = SwingUp({**{k: v.default for k, v in SwingUp.PARAMS.items()}, "catch": _Probe.name},
-                   CartPoleParams(), 0.001, 2.0)
+                   CartPoleParams(), 0.001, 2.0, catch=probe)
     ctrl.reset()
     resets = _Probe.resets
     ctrl(0.0, (0.0, 0.0, math.pi, 0.0))  # swinging: the probe is not called

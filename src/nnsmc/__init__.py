@@ -16,6 +16,7 @@ __version__ = "0.1.0"
 from .config import RunConfig, resolve  # noqa: E402
 from .errors import InputError, ModelError, NnsmcError, RunFailed  # noqa: E402
 from .model import CartPoleParams  # noqa: E402
+from . import plugins  # noqa: E402,F401  (NNSMC_PLUGINS and entry points, on a controller name's first miss)
 from .runner import RunResult, run, simulate  # noqa: E402
 from .scenarios import Scenario, scenario  # noqa: E402
 

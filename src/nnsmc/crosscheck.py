@@ -18,7 +18,7 @@ import numpy as np
 
 from .config import resolve
 from .model import CartPoleParams, mass_matrix, terms
-from .runner import make_controller, make_plant, simulate
+from .runner import run
 
 
 @dataclass(frozen=True)
@@ -54,11 +54,7 @@ def compare_case(case: Case, mujoco_integrator: str = "rk4", analytic_integrator
     out = {}
     results = {}
     for plant, integ in (("analytic", analytic_integrator), ("mujoco", mujoco_integrator)):
-        cfg = _cfg(case, plant, extra_sets)
-        p = make_plant(cfg, integrator=integ)
-        c = make_controller(cfg)
-        results[plant] = simulate(p, c, cfg.run["x0"].value, cfg.n_steps, dt=cfg.run["dt"].value,
-                                  yd=cfg.run["yd"].value, theta_limit=cfg.run["theta_limit"].value)
+        results[plant] = run(_cfg(case, plant, extra_sets), integrator=integ)
     a, m = results["analytic"], results["mujoco"]
     n = min(len(a.t), len(m.t))
     out["case"] = case.name
@@ -72,6 +68,7 @@ def compare_case(case: Case, mujoco_integrator: str = "rk4", analytic_integrator
     out["max_abs_du"] = float(np.max(np.abs(a.u[:n - 1] - m.u[:n - 1]))) if n > 1 else 0.0
     out["diverged"] = {"analytic": a.diverged, "mujoco": m.diverged}
     out["theta_range"] = [float(np.min(a.x[:, 2])), float(np.max(a.x[:, 2]))]
+    out["rows"] = {"analytic": len(a.t), "mujoco": len(m.t)}
     return out
 
 
@@ -135,7 +132,12 @@ def crosscheck(cases: Iterable[Case] = OPEN_LOOP_CASES, closed_loop: Iterable[Ca
         "mass x1.2": dynamics_check(CartPoleParams().scaled(1.2), seed=seed + 1),
         "distributed pole (J=0.01, l=0.2)": dynamics_check(CartPoleParams(J=0.01, l=0.2), seed=seed + 2),
     }
-    ok_traj = all(r["max_abs_dy"] <= 1e-6 and r["max_abs_dtheta"] <= 1e-6 for r in report["trajectories"][: len(cases)])
+    for r in report["trajectories"]:
+        r["within_tolerance"] = bool(r["max_abs_dy"] <= 1e-6 and r["max_abs_dtheta"] <= 1e-6
+                                     and r["rows"]["analytic"] == r["rows"]["mujoco"])
+    report["closed_loop"] = [r["case"] for r in report["trajectories"][len(cases):]]
+    # the open-loop cases judge the twin; a closed loop also measures how the controller amplifies a difference
+    ok_traj = all(r["within_tolerance"] for r in report["trajectories"][: len(cases)])
     ok_dyn = all(d["mass_matrix_max_rel_err"] <= 1e-9 and d["qacc_max_rel_err"] <= 1e-9 for d in report["dynamics"].values())
     report["passed"] = bool(ok_traj and ok_dyn)
     return report
@@ -145,15 +147,23 @@ def markdown(report: dict[str, Any]) -> str:
     """The cross-check as Markdown tables."""
     lines = ["# Analytic model vs MuJoCo twin", "",
              "Largest differences over each run (dt = 1 ms; row k compared at the same t_k).", "",
-             "| case | controller | scenario | mass | integrators (analytic / MuJoCo) | max abs dy [m] | max abs dtheta [rad] |",
-             "|---|---|---|---|---|---|---|"]
+             "| case | controller | scenario | mass | integrators (analytic / MuJoCo) | max abs dy [m] | max abs dtheta [rad] "
+             "| max abs du [N] | within 1e-6 |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    closed = set(report.get("closed_loop", ()))
     for r in report["trajectories"] + report["integrators"]:
         integ = f"{r['integrators']['analytic']} / {r['integrators']['mujoco']}"
-        lines.append(f"| {r['case']} | {r['controller']} | {r['scenario']} | x{r['mass_scale']:g} | {integ} | "
-                     f"{r['max_abs_dy']:.2e} | {r['max_abs_dtheta']:.2e} |")
+        kind = " (closed loop)" if r["case"] in closed else ""
+        within = "" if "within_tolerance" not in r else "yes" if r["within_tolerance"] else "**no**"
+        lines.append(f"| {r['case']}{kind} | {r['controller']} | {r['scenario']} | x{r['mass_scale']:g} | {integ} | "
+                     f"{r['max_abs_dy']:.2e} | {r['max_abs_dtheta']:.2e} | {r['max_abs_du']:.2e} | {within} |")
     lines += ["", "Mass matrix and qacc of the compiled MJCF against eq. 1 at random states (relative error):", "",
               "| parameters | states | mass matrix | qacc |", "|---|---|---|---|"]
     for name, d in report["dynamics"].items():
         lines.append(f"| {name} | {d['n_states']} | {d['mass_matrix_max_rel_err']:.2e} | {d['qacc_max_rel_err']:.2e} |")
-    lines += ["", f"Within tolerance (1e-6 on RK4 trajectories, 1e-9 on dynamics): **{'yes' if report['passed'] else 'NO'}**", ""]
+    lines += ["", f"Within tolerance (1e-6 on the open-loop RK4 trajectories, 1e-9 on dynamics): "
+              f"**{'yes' if report['passed'] else 'NO'}**", ""]
+    if closed:
+        lines += ["Closed-loop cases are reported, not judged: a controller can amplify the plants' round-off "
+                  "difference (a sign(S) law most of all).", ""]
     return "\n".join(lines)

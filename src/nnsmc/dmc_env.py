@@ -6,14 +6,13 @@ environment, this module follows dm_control's own layout (``suite/cartpole.py``)
 * :class:`Physics` subclasses ``dm_control.mujoco.Physics`` and only adds named
   read-outs (:meth:`~Physics.cart_position`, :meth:`~Physics.pole_angle`, ...,
   :meth:`~Physics.state` in nnsmc's ``x = (y, y_dot, theta, theta_dot)``) and the
-  scenario's disturbances: before **every physics step** (not only every control
-  step) it writes ``qfrc_applied = M(q) a(t, x)``, the generalised force that adds
-  the scenario's accelerations ``a`` of eq. 14 to ``qacc`` (pushes as their
-  generalised force).  The force is evaluated at the step's start and held over
-  its four RK4 stages; nnsmc's MuJoCo plant evaluates it at every stage instead
-  (``mjcb_passive``, process-wide), so the two differ by O(dt) in the
-  time- and state-dependent terms (3.4e-5 rad over 10 s of the matched scenario, measured in
-  tests/test_dmc_env.py), and this environment installs no callback.
+  scenario's disturbances, those of ``nnsmc run --plant mujoco`` exactly: the
+  data's ``userdata`` holds the scenario, and the one compiled ``mjcb_passive``
+  of :mod:`nnsmc.plants.mujoco_disturbance` adds ``M(q) a(t, x)`` (pushes as their
+  generalised force) at each of the four RK4 stages of **every physics step**,
+  at the stage times ``k dt + (0, dt/2, dt/2, dt)`` (the physics step sets
+  ``time = k dt`` first).  An episode with nnsmc's controller therefore follows
+  ``nnsmc run``'s trajectory (tests/test_dmc_env.py compares them).
 * :class:`CartPoleTask` (a ``dm_control.suite.base.Task``) per scenario
   (``none``, ``matched``, ``unmatched``) owns the initial state (the paper's
   ``(0, 0, 0.1, 0)`` plus ``y ~ U(±0.05) m``, ``theta ~ U(±0.02) rad`` drawn from
@@ -54,6 +53,8 @@ import numpy as np
 from . import scenarios
 from .errors import InputError
 from .model import CartPoleParams, State
+from .plants.mujoco_disturbance import N_USERDATA, ensure_installed
+from .plants.mujoco_disturbance import userdata as disturbance_userdata
 from .plants.mujoco_plant import build_model
 
 
@@ -96,6 +97,13 @@ class Physics(dm_mujoco.Physics):
         self._scenario = scenario if scenario is not None and scenario.active else None
         self._lever = float(lever)
         self.data.qfrc_applied[:] = 0.0
+        self._write_userdata()
+
+    def _write_userdata(self) -> None:
+        ud = disturbance_userdata(self._scenario or scenarios.Scenario(), self._lever)
+        self.data.userdata[:N_USERDATA] = ud  # mj_resetData zeroes it: written again at every step
+        if self._scenario is not None:
+            ensure_installed()
 
     def cart_position(self) -> float:
         return float(self.named.data.qpos["slider"][0])
@@ -125,26 +133,15 @@ class Physics(dm_mujoco.Physics):
         q, v = self.data.qpos, self.data.qvel
         return (float(q[0]), float(v[0]), float(q[1]), float(v[1]))
 
-    def _disturb(self) -> None:
-        sc = self._scenario
-        d = self.data
-        y, yv, th, thv = float(d.qpos[0]), float(d.qvel[0]), float(d.qpos[1]), float(d.qvel[1])
-        t = float(d.time)
-        a = np.array(sc.accel(t, y, yv, th, thv), dtype=float)
-        qfrc = np.zeros(2)
-        mujoco.mj_mulM(self.model.ptr, d.ptr, qfrc, a)  # M(q) at the current position (mj_step1 has run)
-        if sc.push_force:
-            qfrc += sc.push(t, th, self._lever)
-        d.qfrc_applied[:] = qfrc
-
     def step(self, nstep: int = 1) -> None:
-        """``nstep`` physics steps, each with ``qfrc_applied`` updated first when disturbed."""
+        """``nstep`` physics steps; disturbed, each at ``time = k dt`` with the scenario in userdata."""
         if self._scenario is None:
             super().step(nstep)
             return
+        self._write_userdata()
+        dt = float(self.model.opt.timestep)
         for _ in range(nstep):
-            mujoco.mj_forward(self.model.ptr, self.data.ptr)  # M(q) of this state (cheap: 2 dof)
-            self._disturb()
+            self.data.time = round(self.data.time / dt) * dt  # k dt: the stages of the analytic plant
             super().step(1)
 
 

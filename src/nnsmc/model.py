@@ -11,7 +11,7 @@ inertia ``J`` about it); ``J = 0, l = L`` is the paper's case, for which
     f2 = ((M+m) g sin x3 − m L x4² sin x3 cos x3) / (L D)
     b1 = 1 / D,  b2 = −cos x3 / (L D),  D = M + m sin² x3
 
-(NOTES.md: the printed f1 lacks the square on x4 and f2 lacks sin x3).
+(docs/paper.md §2: the printed f1 lacks the square on x4 and f2 lacks sin x3).
 Scalar functions use :mod:`math` on Python floats: on tiny states that is ~10x
 faster than numpy and the runner calls them four times a step.
 """

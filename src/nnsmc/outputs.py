@@ -145,3 +145,25 @@ def read_json(path: str | Path) -> Any:
         raise InputError(f"file not found: {path}") from None
     except json.JSONDecodeError as exc:
         raise RunFailed(f"{path} is not valid JSON: {exc}") from None
+
+
+def write_figure(fig: Any, path: str | Path) -> Path:
+    """Write a matplotlib figure as a PNG atomically (:func:`write_with`) and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    try:
+        write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def write_run(out: Path, result: Any, extra_config: dict | None = None) -> None:
+    """Write ``trajectory.csv``, ``metrics.json`` and ``config.json`` of a finished run."""
+    from .versions import versions
+
+    write_trajectory(out / "trajectory.csv", result.columns, result.data)
+    write_json(out / "metrics.json", result.metrics)
+    cfg = result.config.as_json() if result.config is not None else {}
+    write_json(out / "config.json", {**cfg, **(extra_config or {}), "versions": versions()})

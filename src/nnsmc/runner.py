@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import metrics as metrics_mod
-from .config import RunConfig
+from .config import RunConfig, resolve
 from .controllers import Controller, controller_class
 from .errors import InputError
 from .faults import Actuator, Faults, Sensor
@@ -71,9 +71,31 @@ def make_plant(cfg: RunConfig, integrator: str = "rk4") -> Plant:
 
 
 def make_controller(cfg: RunConfig) -> Controller:
-    """The controller of ``cfg``, built on the *nominal* plant only, at its control period."""
+    """The controller of ``cfg``, built on the *nominal* plant only, at its control period.
+
+    A controller that declares ``INJECTED`` controllers (the swing-up's ``catch``) gets
+    each built here: :func:`inner_config` of the named controller.
+    """
     cls = controller_class(cfg.controller)
-    return cls(cfg.controller_params(), cfg.nominal_params(), cfg.control_period, cfg.run["yd"].value)
+    params = cfg.controller_params()
+    inner = {kw: make_controller(inner_config(cfg, params[name], params.get("u_max")))
+             for kw, name in cls.INJECTED.items()}
+    return cls(params, cfg.nominal_params(), cfg.control_period, cfg.run["yd"].value, **inner)
+
+
+def inner_config(cfg: RunConfig, controller: str, u_max: float | None = None) -> RunConfig:
+    """``controller``'s default design for ``cfg``'s nominal plant, control period and target.
+
+    ``u_max`` is passed on when the inner controller declares one.
+    """
+    cls = controller_class(controller)
+    nominal = cfg.nominal_params()
+    sets: dict[str, Any] = {k: repr(float(v)) for k, v in nominal.as_dict().items()}
+    if u_max is not None and "u_max" in cls.PARAMS:
+        sets["u_max"] = repr(float(u_max))
+    period = cfg.control_period
+    return resolve(controller=controller, run_values={"dt": period, "duration": period, "yd": cfg.run["yd"].value},
+                   sets=sets)
 
 
 def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, dt: float, yd: float,

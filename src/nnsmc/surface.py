@@ -39,6 +39,15 @@ class Surface:
     alpha1: float
     alpha2: float
 
+    NAMES = ("c1", "c2", "alpha1", "alpha2")
+
+    @classmethod
+    def from_params(cls, params: dict[str, Any]) -> "Surface | None":
+        """The surface of resolved controller parameters, or ``None`` if they do not declare one."""
+        if not all(k in params for k in cls.NAMES):
+            return None
+        return cls(*(float(params[k]) for k in cls.NAMES))
+
     def row(self) -> np.ndarray:
         """``S = C e`` with this ``C``."""
         return np.array([self.alpha1 * self.c1, self.alpha1, self.alpha2 * self.c2, self.alpha2])

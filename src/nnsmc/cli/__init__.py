@@ -11,9 +11,9 @@ import sys
 import traceback
 
 from ..errors import InputError, NnsmcError
-from . import crosscheck_cmd, dmc_cmd, render_cmd, reproduce_cmd, run_cmd, surface_cmd, sweep_cmd, sweep_report_cmd
+from . import controllers_cmd, crosscheck_cmd, dmc_cmd, render_cmd, reproduce_cmd, run_cmd, surface_cmd, sweep_cmd, sweep_report_cmd
 
-COMMANDS = [run_cmd, crosscheck_cmd, surface_cmd, reproduce_cmd, render_cmd, dmc_cmd, sweep_cmd, sweep_report_cmd]
+COMMANDS = [run_cmd, controllers_cmd, crosscheck_cmd, surface_cmd, reproduce_cmd, render_cmd, dmc_cmd, sweep_cmd, sweep_report_cmd]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,6 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for module in COMMANDS:
         module.add_parser(sub)
+    for command in sub.choices.values():  # every command can load users' controllers
+        command.add_argument("--plugin", action="append", default=[], dest="plugins", metavar="MODULE_OR_FILE.py",
+                             help="import a module that registers controllers (repeatable; also NNSMC_PLUGINS)")
     return parser
 
 
@@ -36,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        from ..plugins import use
+
+        use(args.plugins)  # before any controller is looked up; workers inherit them through NNSMC_PLUGINS
         renders = getattr(args, "renders", None)  # a command that will draw with MuJoCo
         if renders is not None and renders(args):
             from ..report.gl import select_backend  # MUJOCO_GL is read once, at `import mujoco`:
@@ -44,6 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("nnsmc: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `nnsmc controllers | head`: the reader left; say nothing more
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except NnsmcError as exc:
         if args.debug:
             traceback.print_exc()

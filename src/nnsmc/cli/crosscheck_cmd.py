@@ -1,26 +1,52 @@
-"""``nnsmc crosscheck``: analytic model against the MuJoCo twin."""
+"""``nnsmc crosscheck``: analytic model against the MuJoCo twin.
+
+The open-loop cases and the dynamics at random states judge the twin (exit 1 if
+they are not within tolerance).  ``--controller NAME`` (repeatable) adds the
+closed loop of that controller on both plants, with ``--scenario``,
+``--mass-scale``, ``--duration`` and ``--set``; its differences are reported.
+"""
 
 from __future__ import annotations
 
 import argparse
 
 from .. import outputs
-from ..crosscheck import crosscheck, markdown
+from ..crosscheck import Case, crosscheck, markdown
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("crosscheck", help="compare the analytic model and the MuJoCo twin", description=__doc__)
+    p = sub.add_parser("crosscheck", help="compare the analytic model and the MuJoCo twin", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="renders/crosscheck", metavar="DIR", help="output directory (default renders/crosscheck)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
+    p.add_argument("--controller", action="append", default=[], metavar="NAME",
+                   help="also run this controller in closed loop on both plants (repeatable; plugins too)")
+    p.add_argument("--scenario", default="none", help="scenario of the closed-loop cases (default none)")
+    p.add_argument("--mass-scale", type=float, default=1.0, help="true masses = nominal times F in the closed-loop cases")
+    p.add_argument("--duration", type=float, default=5.0, help="length of the closed-loop cases [s] (default 5)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="parameter of the closed-loop cases")
     p.set_defaults(func=main)
 
 
-def main(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def closed_loop_cases(args: argparse.Namespace) -> list[Case]:
+    from ..config import parse_sets, resolve
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    report = crosscheck(seed=args.seed, progress=lambda name: print(f"  checked: {name}", flush=True))
+    sets = tuple(parse_sets(args.set).items())
+    cases = []
+    for name in args.controller:
+        case = Case(f"{name}, {args.scenario}", name, args.scenario, duration=args.duration, sets=sets,
+                    mass_scale=args.mass_scale)
+        resolve(controller=name, scenario=case.scenario,  # bad names and values: one line, before any run
+                run_values={"duration": case.duration, "mass_scale": case.mass_scale}, sets=dict(sets))
+        cases.append(case)
+    return cases
+
+
+def main(args: argparse.Namespace) -> int:
+    closed = closed_loop_cases(args)
+    out = outputs.prepare_dir(args.out, overwrite=True)
+    report = crosscheck(closed_loop=closed, seed=args.seed,
+                        progress=lambda name: print(f"  checked: {name}", flush=True))
     outputs.write_json(out / "crosscheck.json", report)
     text = markdown(report)
     outputs.write_atomic(out / "crosscheck.md", text)

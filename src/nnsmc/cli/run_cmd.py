@@ -9,7 +9,6 @@ from pathlib import Path
 from ..errors import InputError
 from .. import outputs
 from ..runner import make_controller, run
-from ..versions import versions
 from . import render_cmd
 from .common import add_run_options, config_from_args
 
@@ -26,22 +25,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(renders=lambda a: a.video is not None)  # nnsmc.cli.main chooses the GL backend first
 
 
-def write_run(out: Path, result, extra_config: dict | None = None) -> None:
-    """Write ``trajectory.csv``, ``metrics.json`` and ``config.json`` of a finished run."""
-    outputs.write_trajectory(out / "trajectory.csv", result.columns, result.data)
-    outputs.write_json(out / "metrics.json", result.metrics)
-    cfg = result.config.as_json() if result.config is not None else {}
-    outputs.write_json(out / "config.json", {**cfg, **(extra_config or {}), "versions": versions()})
-
-
 def check_run_surface(cfg, force: bool = False) -> dict | None:
     """Admissibility of the run's sliding surface; refuses an inadmissible one unless ``force``."""
     from ..surface import Surface, admissibility
 
-    g = cfg.controller_params()
-    if not all(k in g for k in ("c1", "c2", "alpha1", "alpha2")):
+    surf = Surface.from_params(cfg.controller_params())
+    if surf is None:
         return None
-    verdict = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), cfg.nominal_params())
+    verdict = admissibility(surf, cfg.nominal_params())
     if not verdict["stable"] and not force:
         raise InputError(f"sliding surface not admissible: {verdict['reason']} (nnsmc check-surface explains; --force runs it anyway)")
     if not verdict["stable"]:
@@ -72,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
         video.preflight(args.video)  # a bad path or no ffmpeg: fail before the run
     out = outputs.prepare_dir(args.out, overwrite=args.overwrite)
     result = run(cfg)
-    write_run(out, result)
+    outputs.write_run(out, result)
     print(summary(result))
     print(f"  wrote {out}/trajectory.csv, metrics.json, config.json")
     if args.video:

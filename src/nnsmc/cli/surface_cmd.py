@@ -31,7 +31,7 @@ def main(args: argparse.Namespace) -> int:
             sets[name] = getattr(args, name)
     cfg = resolve(controller="smc", design=args.design, sets=sets)
     g = cfg.controller_params()
-    surf = Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"])
+    surf = Surface.from_params(g)
     verdict = admissibility(surf, cfg.nominal_params())
     verdict["surface"] = {k: g[k] for k in ("c1", "c2", "alpha1", "alpha2")}
     verdict["nominal_plant"] = cfg.nominal_params().as_dict()

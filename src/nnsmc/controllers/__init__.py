@@ -1,34 +1,17 @@
-"""Controller registry: name -> class."""
+"""Controllers: the built-in ones, registered by name (:mod:`.registry`); plugins add theirs."""
 
 from __future__ import annotations
 
-from ..errors import InputError
 from .base import Controller
-from .openloop import NoForce, Sine
 from .iansmc import IANSMC
 from .lqr import LQR
 from .nnsmc_ctrl import NNSMC
+from .openloop import NoForce, Sine
+from .registry import REGISTRY, all_controllers, controller_class, register, register_builtin
 from .smc import HierarchicalSMC, SaturatedSMC
 from .stsmc import SuperTwistingSMC
 from .swingup import SwingUp
 
-REGISTRY: dict[str, type[Controller]] = {
-    cls.name: cls for cls in (NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC, LQR, SuperTwistingSMC, SwingUp)
-}
+register_builtin(NoForce, Sine, HierarchicalSMC, SaturatedSMC, IANSMC, NNSMC, LQR, SuperTwistingSMC, SwingUp)
 
-
-def register(cls: type[Controller]) -> type[Controller]:
-    """Add a controller class to the registry (usable as a decorator)."""
-    REGISTRY[cls.name] = cls
-    return cls
-
-
-def controller_class(name: str) -> type[Controller]:
-    """The controller class called ``name``."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise InputError(f"unknown controller {name!r}; known: {', '.join(sorted(REGISTRY))}") from None
-
-
-__all__ = ["Controller", "REGISTRY", "controller_class", "register"]
+__all__ = ["Controller", "REGISTRY", "all_controllers", "controller_class", "register"]

@@ -38,6 +38,10 @@ class Controller:
     DESIGNS: ClassVar[dict[str, dict[str, tuple[Any, str]]]] = {}
     # Stabilising controllers are held to the |theta| limit; open-loop ones are not.
     stabilising: ClassVar[bool] = True
+    # Controllers this one is built with: constructor keyword -> the str parameter naming it.
+    # nnsmc.runner.make_controller builds each (its default design, the same nominal plant,
+    # period and target) and passes it in, so a controller never resolves a configuration.
+    INJECTED: ClassVar[dict[str, str]] = {}
     signal_names: tuple[str, ...] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:

@@ -3,9 +3,9 @@
     u = ueq + (-Psi_bar - eta · sw(S)) / (alpha1 b1 + alpha2 b2)      (eq. 18, 21-22)
     Psi_bar = W · phi(S),  phi_j(S) = exp(-(S - m_j)² / sigma_j²)      (eq. 15, 19)
 
-with nominal ``f, b`` only (NOTES: eq. 18's ``b1, b2`` are nominal too).  The
+with nominal ``f, b`` only (docs/paper.md §3: eq. 18's ``b1, b2`` are nominal too).  The
 network estimates the lumped uncertainty ``Psi`` of eq. 17 and adapts online by
-eq. 29 with the sign that makes eq. 31 cancel (NOTES: the printed one does not):
+eq. 29 with the sign that makes eq. 31 cancel (docs/paper.md §3: the printed one does not):
 
     dW_j/dt     = +eta1 · S · phi_j
     dm_j/dt     = +eta2 · S · W_j · d phi_j / d m_j

@@ -137,7 +137,7 @@ class LQR(Controller):
         K, P = lqr_gain(self.nominal, self.q, self.r)
         self.K = K
         self.P = P
-        self._k = tuple(float(v) for v in K)  # Python floats: the law runs every step
+        self.gain = tuple(float(v) for v in K)  # Python floats: the law runs every step
         self.e_max = math.inf if p["e_max"] is None else float(p["e_max"])
         self.limit = ForceLimit(p["u_max"])
         self.reset()
@@ -152,7 +152,7 @@ class LQR(Controller):
         return np.array(A) - np.outer(B, self.K)
 
     def __call__(self, t: float, x: State) -> float:
-        k = self._k
+        k = self.gain
         e0 = x[0] - self.yd
         e1, e2, e3 = x[1], x[2], x[3]
         lim = self.e_max

@@ -60,7 +60,7 @@ class NNSMC(Controller):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         p = self.p
-        self.surf = Surface(p["c1"], p["c2"], p["alpha1"], p["alpha2"])
+        self.surf = Surface.from_params(p)
         self.K = float(p["K"])
         self.phi = float(p["phi"])
         self.switch = p["switch"]

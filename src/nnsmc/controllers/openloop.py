@@ -33,8 +33,8 @@ class Sine(Controller):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self._a = float(self.p["amplitude"])
-        self._w = float(self.p["omega"])
+        self.amplitude = float(self.p["amplitude"])
+        self.omega = float(self.p["omega"])
 
     def __call__(self, t: float, x: State) -> float:
-        return self._a * math.sin(self._w * t)
+        return self.amplitude * math.sin(self.omega * t)

@@ -103,7 +103,7 @@ class HierarchicalSMC(Controller):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         p = self.p
-        self.surf = Surface(p["c1"], p["c2"], p["alpha1"], p["alpha2"])
+        self.surf = Surface.from_params(p)
         self.eta = float(p["eta"])
         self.phi = float(p["phi"])
         self.limit = ForceLimit(p.get("u_max"))  # counts clipped steps (dm_control's ±10 N)

@@ -70,7 +70,7 @@ class SuperTwistingSMC(Controller):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         p = self.p
-        self.surf = Surface(p["c1"], p["c2"], p["alpha1"], p["alpha2"])
+        self.surf = Surface.from_params(p)
         C = float(p["C"])
         self.k1 = 1.5 * math.sqrt(C) if p["k1"] is None else float(p["k1"])
         self.k2 = 1.1 * C if p["k2"] is None else float(p["k2"])

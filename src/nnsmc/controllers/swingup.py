@@ -82,15 +82,16 @@ class SwingUp(Controller):
         "u_max": U_MAX_PARAM,
     }
 
-    def __init__(self, params: dict[str, Any], nominal, dt: float, yd: float) -> None:
-        super().__init__(params, nominal, dt, yd)
-        from . import controller_class  # the registry imports this module
+    INJECTED = {"catch": "catch"}
 
+    def __init__(self, params: dict[str, Any], nominal, dt: float, yd: float, catch: Controller | None = None) -> None:
+        super().__init__(params, nominal, dt, yd)
         p = self.p
-        cls = controller_class(p["catch"])
-        if not cls.stabilising or cls is SwingUp:
+        if catch is None:
+            raise InputError("swingup needs its catching controller (nnsmc.runner.make_controller builds it)")
+        if not type(catch).stabilising or isinstance(catch, SwingUp):
             raise InputError(f"catch = {p['catch']!r} is not allowed: the hand-over needs a stabilising controller")
-        self.caught = cls(catch_params(cls, nominal, dt, yd, p["u_max"]), nominal, dt, yd)
+        self.caught = catch
         self.signal_names = ("energy", "handed_over") + tuple(self.caught.signal_names)
         self._nan_tail = tuple(math.nan for _ in self.caught.signal_names)
         m, lc = nominal.m, nominal.lc
@@ -173,14 +174,3 @@ class SwingUp(Controller):
             m["reason"] = failure[0]
             m["diverged"] = True
             m["t_fail"] = failure[1]
-
-
-def catch_params(cls: type[Controller], nominal, dt: float, yd: float, u_max: float | None) -> dict[str, Any]:
-    """The resolved default design of ``cls`` for the nominal plant (and ``u_max`` if it accepts one)."""
-    from ..config import resolve  # config imports the registry: resolve lazily
-
-    sets: dict[str, Any] = {k: repr(float(v)) for k, v in nominal.as_dict().items()}
-    if u_max is not None and "u_max" in cls.PARAMS:
-        sets["u_max"] = repr(float(u_max))
-    cfg = resolve(controller=cls.name, run_values={"dt": dt, "duration": dt, "yd": yd}, sets=sets)
-    return cfg.controller_params()

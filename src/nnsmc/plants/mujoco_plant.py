@@ -1,11 +1,11 @@
 """The MuJoCo plant: ``models/cartpole.xml`` (or any cart-pole MJCF) stepped by MuJoCo.
 
 The controller reads ``qpos``/``qvel`` and writes ``ctrl``; the scenario's
-accelerations enter through MuJoCo's passive-force callback as generalised
-forces ``M(q) a``, so that ``qacc`` gains exactly ``a`` at every RK4 stage,
-as in the analytic model.  MuJoCo's callbacks are process-wide: only one
-perturbed MuJoCo plant can be stepped at a time in a process (a second one
-raises instead of silently sharing the callback).
+accelerations enter as generalised forces ``M(q) a`` written by one compiled
+passive-force callback at every RK4 stage, at the analytic plant's stage times
+(:mod:`nnsmc.plants.mujoco_disturbance`), so that ``qacc`` gains exactly ``a``
+as in the analytic model.  The callback reads each data's own parameters, so
+any number of perturbed plants (and sweep trials) share it.
 
 Another cart-pole MJCF (``model_file``) is identified
 (:mod:`nnsmc.plants.identify`) and stepped as it is, in nnsmc's convention:
@@ -39,6 +39,8 @@ import numpy as np
 from ..errors import InputError, ModelError
 from ..model import CartPoleParams, State
 from ..scenarios import Scenario
+from .mujoco_disturbance import N_USERDATA, check_model, ensure_installed
+from .mujoco_disturbance import userdata as disturbance_userdata
 
 MODEL_PATH = Path(__file__).resolve().parents[3] / "models" / "cartpole.xml"
 # MuJoCo rejects a body with exactly zero inertia; this is the bob's about its centre
@@ -186,7 +188,7 @@ def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path
 
     The parameters are written into the :class:`mujoco.MjSpec` and the model is
     recompiled: writing ``model.body_mass`` alone can be silently ignored by
-    derived quantities (STYLE.md).  ``rail_friction`` [N], ``hinge_damping``
+    derived quantities (a MuJoCo pitfall we met).  ``rail_friction`` [N], ``hinge_damping``
     [N m s/rad] and ``end_stops`` [m] are off (``None``) by default.  ``parsed``:
     the file at ``path`` already parsed (:func:`load_spec`, or a copy of it), edited
     here in place instead of parsing the file again (for many models).
@@ -218,6 +220,7 @@ def build_model(params: CartPoleParams, dt: float = 0.001, yd: float = 2.0, path
             site.pos = [yd, site.pos[1], site.pos[2]]
     if rail_friction is not None or hinge_damping is not None or end_stops is not None:
         _apply_unmodelled(spec, "slider", "hinge", rail_friction, hinge_damping, end_stops, "the MJCF twin")
+    spec.nuserdata = max(spec.nuserdata, N_USERDATA)  # the disturbances' parameters (mujoco_disturbance)
     return _compile(spec, "the MJCF twin")
 
 
@@ -249,6 +252,7 @@ def build_foreign_model(path: str | Path, dt: float = 0.001, integrator: str = "
     spec = load_spec(path)
     spec.option.timestep = dt
     spec.option.integrator = INTEGRATORS[integrator]
+    spec.nuserdata = max(spec.nuserdata, N_USERDATA)  # the disturbances' parameters (mujoco_disturbance)
     if rail_friction is not None or hinge_damping is not None or end_stops is not None:
         _apply_unmodelled(spec, slider, hinge, rail_friction, hinge_damping, end_stops, f"MJCF {path}")
     model = _compile(spec, f"MJCF {path}")
@@ -275,7 +279,8 @@ class MujocoPlant:
     params : CartPoleParams
         True plant parameters (mass error applied).
     scenario : Scenario
-        Disturbance terms, applied through ``mjcb_passive`` at every RK4 stage.
+        Disturbance terms, applied at every RK4 stage by the compiled callback of
+        :mod:`nnsmc.plants.mujoco_disturbance` (this data's userdata holds them).
     dt : float
         MuJoCo time step [s].
     yd : float
@@ -321,17 +326,19 @@ class MujocoPlant:
         self._q_mv = memoryview(self._qpos)
         self._v_mv = memoryview(self._qvel)
         self._u_mv = memoryview(self._ctrl)
-        self._callback_installed = False
         self._warning_installed = False
         self._previous_warning = None
         self._warning_log: list[str] = []
-        self._pushes = bool(scenario.push_force)
         self._last_time = 0.0
         self._k = 0
         self._fault: str | None = None
-        self._accel_buf = np.zeros(self.model.nv)
-        self._force_buf = np.zeros(self.model.nv)
         self._setup_mapping()
+        # the scenario's parameters for the disturbance callback, written to userdata at every reset
+        self._disturbed = scenario.active
+        if self._disturbed:
+            check_model(self.model, "the MuJoCo plant")
+        self._userdata = disturbance_userdata(
+            scenario, params.L, (self._sign, self._up, self._sq, self._hq, self._sd, self._hd))
         self._stops = frozenset(i for i in (mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in STOP_NAMES)
                                 if i >= 0)
         self._contact_log: list[tuple[int, float]] = []
@@ -390,38 +397,6 @@ class MujocoPlant:
         a = self._ctrl_hi if a > self._ctrl_hi else self._ctrl_lo if a < self._ctrl_lo else a
         self._u_mv[self._act] = a
 
-    # --- disturbance injection -------------------------------------------------
-    def _stage_time(self, data: mujoco.MjData) -> float:
-        """The RK4 stage's time computed as the analytic plant computes it.
-
-        MuJoCo accumulates ``time += dt``; after 10 000 steps of 1 ms that is off by
-        ulps from ``k dt``, enough to move a push's start or end by a whole stage.
-        The stage (offset 0, dt/2 or dt) is read off MuJoCo's time and added to ``k dt``;
-        a time that is no stage of the current step (set by hand before ``mj_forward``)
-        is taken as it is.
-        """
-        tk = self._k * self.dt
-        off = data.time - self._last_time
-        if not -0.25 * self.dt < off < 1.25 * self.dt:  # time set from outside (mj_forward at any state)
-            return data.time
-        return tk if off < 0.25 * self.dt else tk + 0.5 * self.dt if off < 0.75 * self.dt else tk + self.dt
-
-    def _passive(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        # In nnsmc's coordinates theta = s (q_h - q_up): an acceleration a_theta is s a_theta
-        # on the hinge dof, and a generalised force Q_theta is s Q_theta there.
-        t, q, v = self._stage_time(data), data.qpos, data.qvel
-        s, sd, hd = self._sign, self._sd, self._hd
-        th = s * (q[self._hq] - self._up)
-        a_y, a_th = self.scenario.accel(t, q[self._sq], v[sd], th, s * v[hd])
-        self._accel_buf[sd] = a_y
-        self._accel_buf[hd] = s * a_th
-        mujoco.mj_mulM(model, data, self._force_buf, self._accel_buf)
-        if self._pushes:
-            qy, qth = self.scenario.push(t, th, self.params.L)
-            self._force_buf[sd] += qy
-            self._force_buf[hd] += s * qth
-        data.qfrc_passive[:] += self._force_buf
-
     def _on_warning(self, message: str) -> None:
         # MuJoCo calls this instead of printing (and writing MUJOCO_LOG.TXT); a
         # warning means it zeroed a bad ctrl or reset a bad state: the step is void.
@@ -432,18 +407,15 @@ class MujocoPlant:
             self._previous_warning = mujoco.get_mju_user_warning()
             mujoco.set_mju_user_warning(self._on_warning)
             self._warning_installed = True
-        if not self.scenario.active or self._callback_installed:
-            return
-        if mujoco.get_mjcb_passive() is not None:
-            raise InputError("another perturbed MuJoCo plant is active in this process (mjcb_passive is in use)")
-        mujoco.set_mjcb_passive(self._passive)
-        self._callback_installed = True
+        if self._disturbed:
+            ensure_installed()  # one compiled callback for every disturbed data of the process
 
     def close(self) -> None:
-        """Remove the process-wide callbacks and check MuJoCo's counters.  Safe to call twice."""
-        if self._callback_installed:
-            mujoco.set_mjcb_passive(None)
-            self._callback_installed = False
+        """Restore the process-wide warning handler.  Safe to call twice.
+
+        The disturbance callback stays installed: it reads each data's own userdata and
+        leaves every other data alone (:mod:`nnsmc.plants.mujoco_disturbance`).
+        """
         if self._warning_installed:
             mujoco.set_mju_user_warning(self._previous_warning)
             self._warning_installed = False
@@ -469,6 +441,7 @@ class MujocoPlant:
         self._qvel[self._sd], self._qvel[self._hd] = vs, vh
         self._warning_log.clear()
         self._install()
+        self.data.userdata[:N_USERDATA] = self._userdata  # mj_resetData zeroed it
         mujoco.mj_forward(self.model, self.data)
         self._last_time = self.data.time
         self._k = 0
@@ -486,6 +459,8 @@ class MujocoPlant:
             self._apply(u)
             self._steps += 1
         data = self.data
+        if self._disturbed:  # the RK4 stages at k dt + (0, dt/2, dt/2, dt): the analytic plant's times
+            data.time = self._k * self.dt
         mujoco.mj_step(self.model, data)
         # MuJoCo resets a bad state (time back to 0) or zeroes a bad ctrl and only
         # warns: the warning handler's log and time not advancing are the tells.

@@ -1,4 +1,4 @@
-"""The six claims of the paper (NOTES.md), judged by code from measured metrics.
+"""The six claims of the paper (docs/paper.md §5), judged by code from measured metrics.
 
 Every verdict is a pure function of the run records, so a change in the
 evidence changes the verdict (tests/test_claims.py shows it).  Thresholds are

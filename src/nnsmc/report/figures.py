@@ -11,21 +11,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..outputs import write_figure  # noqa: E402
+
 COLORS = {"smc": "tab:red", "smc-sat": "tab:orange", "iansmc": "tab:blue", "nnsmc": "tab:green",
           "lqr": "tab:purple", "stsmc": "tab:brown"}
 STYLE = {0.8: "--", 1.2: "-"}
-
-
-def _save(fig, path: Path) -> Path:
-    """Write ``fig`` as a PNG atomically (outputs.write_with) and close it."""
-    from ..outputs import write_with
-
-    fig.tight_layout()
-    try:
-        write_with(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    finally:
-        plt.close(fig)
-    return Path(path)
 
 
 def _get(rec: dict, name: str) -> np.ndarray:
@@ -51,7 +41,7 @@ def compare(path: Path, records: list[dict], signal: str, title: str, ylabel: st
     if xlim:
         ax.set_xlim(0, xlim)
     ax.legend(fontsize=8, ncol=2)
-    return _save(fig, Path(path))
+    return write_figure(fig, Path(path))
 
 
 def multi(path: Path, rec: dict, signals: list[tuple[str, str]], title: str, xlim: float | None = None) -> Path:
@@ -66,7 +56,7 @@ def multi(path: Path, rec: dict, signals: list[tuple[str, str]], title: str, xli
     axes[-1].set_xlabel("t [s]")
     if xlim:
         axes[-1].set_xlim(0, xlim)
-    return _save(fig, Path(path))
+    return write_figure(fig, Path(path))
 
 
 def overlay(path: Path, rec: dict, signals: list[tuple[str, str, str]], title: str, ylabel: str, xlim: float | None = None) -> Path:
@@ -81,7 +71,7 @@ def overlay(path: Path, rec: dict, signals: list[tuple[str, str, str]], title: s
     if xlim:
         ax.set_xlim(0, xlim)
     ax.legend(fontsize=8)
-    return _save(fig, Path(path))
+    return write_figure(fig, Path(path))
 
 
 def plant_difference(path: Path, pairs: list[tuple[str, np.ndarray, np.ndarray]]) -> Path:
@@ -94,7 +84,7 @@ def plant_difference(path: Path, pairs: list[tuple[str, np.ndarray, np.ndarray]]
     ax.set_ylabel("|theta_analytic - theta_mujoco| [rad]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2)
-    return _save(fig, Path(path))
+    return write_figure(fig, Path(path))
 
 
 def claims_bar(path: Path, values: dict[str, Any], title: str, ylabel: str, log: bool = False) -> Path:
@@ -108,4 +98,4 @@ def claims_bar(path: Path, values: dict[str, Any], title: str, ylabel: str, log:
     ax.set_ylabel(ylabel)
     ax.tick_params(axis="x", labelrotation=20, labelsize=8)
     ax.grid(alpha=0.3, axis="y")
-    return _save(fig, Path(path))
+    return write_figure(fig, Path(path))

@@ -37,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from ..outputs import write_figure  # noqa: E402
+
 CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc")
 DURATION = 15.0
 FRICTION_HI = 512.0  # [N]: 2.4 g x (M+m), several times the largest force the controllers use without friction
@@ -112,7 +114,7 @@ def _study(controller: str, name: str, hi: float, grid: tuple[float, ...]) -> di
 
 
 def _end_stop_run(out: str) -> dict[str, Any]:
-    from ..cli.run_cmd import write_run
+    from ..outputs import write_run
 
     res = _run(END_STOP_CONTROLLER, end_stops=END_STOPS, duration=5.0)
     d = Path(out) / "runs" / f"{END_STOP_CONTROLLER}-endstops-mujoco"
@@ -163,7 +165,7 @@ def _figures(out: Path, studies: dict[tuple[str, str], dict], stop: dict[str, An
     axes[1].set_title("... and with hinge damping (dashed: 1 cm; x: fails)")
     axes[1].legend(fontsize=8)
     name = "figures/unmodelled_departure.png"
-    figures._save(fig, out / name)
+    write_figure(fig, out / name)
     made.append((name, "Where the analytic prediction stops holding: max |Δy| between the analytic run and MuJoCo "
                        "with rail friction or hinge damping, per controller"))
 
@@ -183,7 +185,7 @@ def _figures(out: Path, studies: dict[tuple[str, str], dict], stop: dict[str, An
     for ax in axes:
         ax.grid(alpha=0.3)
     name = "figures/end_stop.png"
-    figures._save(fig, out / name)
+    write_figure(fig, out / name)
     made.append((name, f"{END_STOP_CONTROLLER} drives the cart into an end stop at {END_STOPS:g} m: position, angle "
                        "and the contact force recorded in its trajectory"))
     return made

@@ -1,7 +1,7 @@
 """Choosing MuJoCo's OpenGL backend for headless rendering.
 
 MuJoCo reads ``MUJOCO_GL`` once, when ``import mujoco`` runs, and PyOpenGL reads
-``PYOPENGL_PLATFORM`` when it is first imported (STYLE.md).  The backend must
+``PYOPENGL_PLATFORM`` when it is first imported.  The backend must
 therefore be chosen before anything imports either: ``nnsmc.cli.main`` calls
 :func:`select_backend` before running a command that renders, and nothing the
 CLI imports at start-up imports mujoco (the plant imports it lazily).

@@ -361,7 +361,7 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     surfaces = {}
     for design in ("default", "paper"):
         g = resolve(controller="smc", design=design).controller_params()
-        surfaces[design] = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), nominal)
+        surfaces[design] = admissibility(Surface.from_params(g), nominal)
     extra: list[str] = []
     section_videos: list[tuple[str, str]] = []
     if robustness:

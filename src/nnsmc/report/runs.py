@@ -76,7 +76,7 @@ def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> 
     (they only know the nominal plant); the report uses it to judge claim 5.
     """
     g = cfg.controller_params()
-    surf = Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"])
+    surf = Surface.from_params(g)
     true_p = cfg.true_params()
     scen = cfg.scenario_obj()
     yd = cfg.run["yd"].value
@@ -103,7 +103,7 @@ def _rel_rms(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float | None:
 
 def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0, seed: int = 0) -> dict[str, Any]:
     """Run one entry; write its files under ``out_dir/runs/<run_id>`` and return its record."""
-    from ..cli.run_cmd import write_run
+    from ..outputs import write_run
 
     cfg = resolve(plant=spec.plant, controller=spec.controller, scenario=spec.scenario, design=spec.design,
                   run_values={"mass_scale": spec.mass_scale, "duration": duration, "seed": seed}, sets=dict(spec.sets))

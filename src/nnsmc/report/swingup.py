@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from ..outputs import write_figure  # noqa: E402
+
 from ..controllers.swingup import UPRIGHT_TOL
 
 CATCHERS = ("iansmc", "smc-sat", "smc", "nnsmc", "lqr", "stsmc")
@@ -33,7 +35,7 @@ def run_id(catch: str, plant: str) -> str:
 
 def _one(args: tuple[str, str, str]) -> dict[str, Any]:
     """Run one swing-up and write its files; return its metrics and the signals of the figure."""
-    from ..cli.run_cmd import write_run
+    from ..outputs import write_run
     from ..config import resolve
     from ..runner import run
 
@@ -94,7 +96,7 @@ def _figure(path: Path, recs: list[dict[str, Any]]) -> None:
     axes[0].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
-    figures._save(fig, path)
+    write_figure(fig, path)
 
 
 def _fmt(v: Any, spec: str = ".3g") -> str:

@@ -28,7 +28,7 @@ import numpy as np
 from ..config import RunConfig
 from ..runner import make_controller
 from . import kernels
-from .batch_model import PlantConstants
+from .batch_model import PlantConstants, trig_of
 
 Arr = np.ndarray
 
@@ -73,13 +73,6 @@ class BatchController:
         return None
 
 
-def trig_of(th: Arr) -> tuple[Arr, Arr]:
-    """``(sin th, cos th)``, computed once per step and shared by the law and the plant."""
-    S, C = np.empty(len(th)), np.empty(len(th))
-    kernels.sincos(th, S, C)
-    return S, C
-
-
 def _u_max(u_max: float | None) -> float:
     """The kernels' force limit: ``inf`` for none (the clip then changes nothing, NaN passes)."""
     return math.inf if u_max is None else float(u_max)
@@ -116,12 +109,12 @@ class BatchSine(BatchController):
 
     def __call__(self, t, y, v, th, w, trig=None):
         c = self.scalar
-        return np.full_like(y, c._a * math.sin(c._w * t))
+        return np.full_like(y, c.amplitude * math.sin(c.omega * t))
 
     def fast(self):
         from .kernels import LAW_SINE
 
-        return _fast(LAW_SINE, (self.scalar._a, self.scalar._w))
+        return _fast(LAW_SINE, (self.scalar.amplitude, self.scalar.omega))
 
 
 class BatchSMC(_SurfaceLaw):
@@ -226,7 +219,7 @@ class BatchLQR(BatchController):
     def __init__(self, cfg: RunConfig, n: int) -> None:
         super().__init__(cfg, n)
         c = self.scalar
-        self.k = np.asarray(c._k, dtype=float).reshape(4)
+        self.k = np.asarray(c.gain, dtype=float).reshape(4)
         self.e_max = float(c.e_max)
         self.u_max = _u_max(c.limit.u_max)
 
@@ -268,12 +261,50 @@ class BatchSTSMC(_SurfaceLaw):
                      B=(_E1, _E1, _E1, _E1, self.wint))
 
 
+class BatchCompiledLaw(BatchController):
+    """A user's compiled law (:func:`nnsmc.laws.compiled_law`): its own kernel over the trials, state per trial."""
+
+    state_names = ("S",)
+
+    def __init__(self, cfg: RunConfig, n: int) -> None:
+        super().__init__(cfg, n)
+        c = self.scalar
+        self.name = c.name
+        self.kernel = c.batch_kernel
+        self.P = c.P  # the same parameter record as the single run's
+        self.S = c.initial_state(n)
+
+    def __call__(self, t, y, v, th, w, trig=None):
+        out = np.empty(len(y))
+        self.kernel(float(t), y, v, th, w, self.P, self.S, out)
+        return out
+
+
 BATCHED: dict[str, type[BatchController]] = {
     "none": BatchNone, "sine": BatchSine, "smc": BatchSMC, "smc-sat": BatchSMC,
     "iansmc": BatchIANSMC, "nnsmc": BatchNNSMC, "lqr": BatchLQR, "stsmc": BatchSTSMC,
 }
 
 
+def _batched_class(name: str) -> type[BatchController] | None:
+    from ..controllers.registry import controller_class
+
+    cls = controller_class(name)  # a plugin cannot take a built-in name (the registry refuses)
+    if name in BATCHED:
+        return BATCHED[name]
+    if getattr(cls, "batch_kernel", None) is not None:
+        return BatchCompiledLaw
+    return None
+
+
+def compiled_law_of(name: str) -> bool:
+    """True when ``name`` runs batched in one compiled kernel per step; False: the sweep runs it per trial."""
+    return _batched_class(name) is not None
+
+
 def make_batch_controller(cfg: RunConfig, n: int) -> BatchController:
     """The batched controller of ``cfg`` for ``n`` trials (nominal plant only, as the scalar one)."""
-    return BATCHED[cfg.controller](cfg, n)
+    cls = _batched_class(cfg.controller)
+    if cls is None:
+        raise ValueError(f"controller {cfg.controller!r} has no compiled law (the sweep runs it per trial)")
+    return cls(cfg, n)

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..model import CartPoleParams
 from ..scenarios import Scenario
+from . import kernels
 
 Arr = np.ndarray
 
@@ -73,6 +74,13 @@ class BatchScenario:
         self.values = self.values[keep]
 
 
+def trig_of(th: Arr) -> tuple[Arr, Arr]:
+    """``(sin th, cos th)``, computed once per step and shared by the law and the plant."""
+    S, C = np.empty(len(th)), np.empty(len(th))
+    kernels.sincos(th, S, C)
+    return S, C
+
+
 class BatchAnalyticPlant:
     """Eq. 14 with RK4 for many trials, each with its own true parameters and scenario.
 
@@ -84,19 +92,17 @@ class BatchAnalyticPlant:
     name = "analytic"
 
     def __init__(self, params: Sequence[CartPoleParams], scenarios: Sequence[Scenario], x0: Arr, dt: float) -> None:
-        from . import kernels as K
-
         pc = PlantConstants.of(params)
         self.scen = BatchScenario(scenarios)
         n = len(params)
-        P = np.empty((n, K.N_PLANT_COLS))
-        P[:, K.ML], P[:, K.INERTIA], P[:, K.MM_INERTIA] = pc.ml, pc.inertia, pc.Mm_inertia
-        P[:, K.MLMLG], P[:, K.MMMLG] = pc.mlmlg, pc.Mmmlg
-        P[:, K.D1:K.FU2 + 1] = self.scen.values
+        P = np.empty((n, kernels.N_PLANT_COLS))
+        P[:, kernels.ML], P[:, kernels.INERTIA], P[:, kernels.MM_INERTIA] = pc.ml, pc.inertia, pc.Mm_inertia
+        P[:, kernels.MLMLG], P[:, kernels.MMMLG] = pc.mlmlg, pc.Mmmlg
+        P[:, kernels.D1:kernels.FU2 + 1] = self.scen.values
         self.P = P
         self.dt = float(dt)
         self.X = np.ascontiguousarray(np.asarray(x0, dtype=float).reshape(-1, 4).T)
-        self._kernel = K.rk4_step
+        self._kernel = kernels.rk4_step
 
     def state(self) -> tuple[Arr, Arr, Arr, Arr]:
         X = self.X
@@ -104,8 +110,6 @@ class BatchAnalyticPlant:
 
     def step(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
         """One RK4 step; ``trig`` = (sin, cos) of the current angles if already computed."""
-        from .batch_controllers import trig_of
-
         sc = self.scen
         S, C = trig if trig is not None else trig_of(self.X[2])
         self._kernel(self.P, self.X, u, k * self.dt, self.dt, sc.active, sc.use_fu1, sc.use_d2, sc.use_fu2, S, C)

@@ -31,8 +31,9 @@ import numpy as np
 
 from ..errors import RunFailed
 from ..metrics import METRIC_KEYS
-from .batch_controllers import make_batch_controller, trig_of
-from .batch_model import BatchAnalyticPlant
+from ..runner import RunResult, make_controller, simulate
+from .batch_controllers import compiled_law_of, make_batch_controller
+from .batch_model import BatchAnalyticPlant, trig_of
 from .kernels import all_finite, state_ok
 from .kernels import RANGE_DONE, TIME_STUCK
 from .mujoco_step import GROUP_SIZE
@@ -185,8 +186,28 @@ def make_batch_plant(spec: SweepSpec, trials: Sequence[Trial]) -> Any:
     return BatchAnalyticPlant(params, scens, x0, dt)
 
 
+def single_trial(spec: SweepSpec, controller: str, trial: Trial) -> RunResult:
+    """The trial with the single-run code path (the runner, the plant classes of ``nnsmc run``)."""
+    cfg = spec.configs[controller]
+    dt = spec.run["dt"]
+    if spec.plant == "mujoco":
+        from ..plants.mujoco_plant import MujocoPlant
+
+        plant = MujocoPlant(trial.params, trial.scenario, dt, yd=spec.run["yd"])
+    else:
+        from ..plants.analytic import AnalyticPlant
+
+        plant = AnalyticPlant(trial.params, trial.scenario, dt)
+    return simulate(plant, make_controller(cfg), trial.x0, cfg.n_steps, dt=dt, yd=spec.run["yd"],
+                    theta_limit=spec.run["theta_limit"], rail=spec.run["rail"], control_every=cfg.control_every)
+
+
 def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
     """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``.
+
+    A controller without a compiled law (a plain Python :class:`~nnsmc.controllers.Controller`)
+    takes the slow path: each trial runs alone through :func:`single_trial`, the loop of
+    ``nnsmc run``, so its row is what ``nnsmc run`` gives for that plant.
 
     With the MuJoCo plant the trials are split into groups of at most
     :data:`~nnsmc.sweep.mujoco_step.GROUP_SIZE`, each with its own closed loop,
@@ -198,6 +219,8 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
     groups (docs/sweeps.md §9).  A trial's result does not depend on its group or
     thread, so the outcomes are the same bits either way (the tests compare them).
     """
+    if not compiled_law_of(controller):
+        return [{**r.metrics, "rows": len(r.data)} for r in (single_trial(spec, controller, t) for t in trials)]
     cfg = spec.configs[controller]
     n_steps, dt = cfg.n_steps, spec.run["dt"]
     kw = dict(dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"], rail=spec.run["rail"],
@@ -323,8 +346,17 @@ def spec_of(canonical: dict[str, Any] | SweepSpec) -> SweepSpec:
     return _spec_from_json(json.dumps(canonical, sort_keys=True))
 
 
-def run_chunk(canonical: dict[str, Any] | SweepSpec, controller: str, chunk: int, nthread: int = 1) -> dict[str, list]:
-    """The result columns of chunk ``chunk`` of ``controller`` (a worker's task)."""
+def run_chunk(canonical: dict[str, Any] | SweepSpec, controller: str, chunk: int, nthread: int = 1,
+              plugins: Sequence[str] = ()) -> dict[str, list]:
+    """The result columns of chunk ``chunk`` of ``controller`` (a worker's task).
+
+    ``plugins`` (:func:`nnsmc.plugins.load` names or files) are imported first, so a
+    worker process finds a plugin's controller.
+    """
+    from ..plugins import load
+
+    for p in plugins:
+        load(p)
     t0 = time.perf_counter()
     spec = spec_of(canonical)
     trials = [spec.trial(i) for i in spec.chunk_indices(chunk)]

@@ -101,8 +101,17 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, c
     nthread : int, optional
         Threads of each MuJoCo batch (default: cores / workers; 1 on a cluster).
     """
+    import sys
+
     from tqdm import tqdm
 
+    from .batch_controllers import compiled_law_of
+
+    for c in spec.controllers:
+        if not compiled_law_of(c):
+            print(f"sweep: {c} has no compiled law, so its trials take the slow path: each runs alone through "
+                  f"nnsmc run's Python loop in the worker processes (nnsmc.laws.compiled_law makes a law batched)",
+                  file=sys.stderr)
     store = ResultStore(out, spec)
     store.open()
     done = store.finished()
@@ -134,14 +143,17 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, c
 
 def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client: Any,
              nthread: int) -> Iterator[tuple[tuple[str, int], dict[str, list]]]:
+    from ..plugins import configured
+
     canonical = spec.canonical()
+    plugins = tuple(configured())  # a worker (a Dask one too) imports them before it looks a controller up
     if not todo:
         return
     if client is not None:
         from distributed import as_completed
 
         prefix = spec.digest()[:12]
-        futures = {client.submit(run_chunk, canonical, c, k, nthread, pure=False, key=f"nnsmc-sweep-{prefix}-{c}-{k}"): (c, k)
+        futures = {client.submit(run_chunk, canonical, c, k, nthread, plugins, pure=False, key=f"nnsmc-sweep-{prefix}-{c}-{k}"): (c, k)
                    for c, k in todo}
         try:
             for fut in as_completed(futures):
@@ -152,7 +164,7 @@ def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client:
         return
     if workers <= 1 or len(todo) == 1:
         for c, k in todo:
-            yield (c, k), run_chunk(spec, c, k, nthread)
+            yield (c, k), run_chunk(spec, c, k, nthread, plugins)
         return
     import multiprocessing as mp
 
@@ -166,7 +178,7 @@ def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client:
         while queue or pending:
             while queue and len(pending) < limit:
                 c, k = queue.pop(0)
-                pending[pool.submit(run_chunk, canonical, c, k, nthread)] = (c, k)
+                pending[pool.submit(run_chunk, canonical, c, k, nthread, plugins)] = (c, k)
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 key = pending.pop(fut)

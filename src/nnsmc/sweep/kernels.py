@@ -99,20 +99,33 @@ def _surface(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg, y, v, th
     return s, ueq, gs
 
 
+# --- the scenario's disturbances (eq. 14) -----------------------------------------------
+@njit(**_JIT)
+def scenario_accel(d1, d2_amp, d2_omega, d2_phase, fu1, fu2, t, y, yv, th, use_fu1, use_d2, use_fu2):
+    """``(a_y, a_theta)`` of eq. 14, the arithmetic of :meth:`nnsmc.scenarios.Scenario.accel`.
+
+    The one compiled definition: the batched analytic plant (:func:`_accel`) and MuJoCo's
+    disturbance callback (:mod:`nnsmc.plants.mujoco_disturbance`) both call it.  A term
+    whose ``use_*`` flag is off has a zero gain and is left out (adding an exact zero
+    changes nothing for a finite state; it saves a sin or cos).
+    """
+    a_y = d1
+    if use_fu1:
+        a_y = d1 + fu1 * y * math.cos(y)
+    a_th = 0.0
+    if use_d2:
+        a_th = d2_amp * math.sin(d2_omega * t + d2_phase)
+    if use_fu2:
+        a_th = a_th + fu2 * th * math.cos(yv)
+    return a_y, a_th
+
+
 # --- the analytic plant ----------------------------------------------------------------
 @njit(**_JIT)
 def _accel(P, i, t, y, yv, th, use_fu1, use_d2, use_fu2):
-    """:meth:`nnsmc.scenarios.Scenario.accel`; a term whose gain is zero in every trial is left out
-    (adding an exact zero changes nothing for a finite state)."""
-    a_y = P[i, D1]
-    if use_fu1:
-        a_y = P[i, D1] + P[i, FU1] * y * math.cos(y)
-    a_th = 0.0
-    if use_d2:
-        a_th = P[i, D2_AMP] * math.sin(P[i, D2_OMEGA] * t + P[i, D2_PHASE])
-    if use_fu2:
-        a_th = a_th + P[i, FU2] * th * math.cos(yv)
-    return a_y, a_th
+    """:func:`scenario_accel` of trial ``i`` (flags: the terms non-zero in some trial)."""
+    return scenario_accel(P[i, D1], P[i, D2_AMP], P[i, D2_OMEGA], P[i, D2_PHASE], P[i, FU1], P[i, FU2],
+                          t, y, yv, th, use_fu1, use_d2, use_fu2)
 
 
 @njit(**_JIT)
@@ -194,41 +207,17 @@ def all_finite(u):
     return True
 
 
-# --- the MuJoCo batch's disturbances -----------------------------------------------------
+# --- the MuJoCo batch's inputs -------------------------------------------------------------
 @njit(**_JIT)
-def mujoco_prepare(ids, every, qpos, qvel, ctrl, qfrc, time, u, yv_prev, first, dt, S, Mm, ml, inertia,
-                   disturbed, use_fu1, use_d2, use_fu2):
-    """Write the forces and, if ``disturbed``, the step's disturbance of every active simulation.
-
-    Rows ``ids[j]`` of the plant's state and input arrays (all rows ``j`` if ``every``).
-    The disturbance is evaluated at the step's midpoint (docs in
-    :mod:`nnsmc.sweep.mujoco_batch`) and written to ``qfrc_applied`` as
-    ``M(q) a``; ``S`` (N, 6) holds ``d1 .. fu2_gain`` (d1 is the gravity, unused here).
-    ``yv_prev`` takes this step's ``y_dot`` for the next one.
-    """
-    h = 0.5 * dt
+def mujoco_prepare(ids, every, ctrl, when, u, t, timed):
+    """Write the force of every active simulation (rows ``ids[j]``, or ``j`` if ``every``) and,
+    if ``timed``, its time ``t = k dt``: the disturbance callback then evaluates the scenario
+    at the analytic plant's stage times (:mod:`nnsmc.plants.mujoco_disturbance`)."""
     for j in range(u.shape[0]):
         r = j if every else ids[j]
         ctrl[r, 0] = u[j]
-        if disturbed:
-            y, th = qpos[r, 0], qpos[r, 1]
-            yv, thv = qvel[r, 0], qvel[r, 1]
-            ym = y + h * yv  # y and theta half a step on
-            thm = th + h * thv
-            yp = yv if first else yv_prev[j]
-            yvm = yv + 0.5 * (yv - yp)
-            a_y = 0.0
-            if use_fu1:
-                a_y = 0.0 + S[j, 4] * ym * math.cos(ym)
-            a_th = 0.0
-            if use_d2:
-                a_th = S[j, 1] * math.sin(S[j, 2] * (time[r] + h) + S[j, 3])
-            if use_fu2:
-                a_th = a_th + S[j, 5] * thm * math.cos(yvm)
-            mlc = ml[j] * math.cos(thm)
-            qfrc[r, 0] = Mm[j] * a_y + mlc * a_th
-            qfrc[r, 1] = mlc * a_y + inertia[j] * a_th
-            yv_prev[j] = yv
+        if timed:
+            when[r, 0] = t
 
 
 # --- controllers ----------------------------------------------------------------------
@@ -398,7 +387,7 @@ TIME_STUCK = 3  # MuJoCo did not advance some trial's time in step k - 1 (`bad` 
 LAW_NONE, LAW_SINE, LAW_SMC, LAW_IANSMC, LAW_NNSMC, LAW_LQR, LAW_STSMC = range(7)
 
 @intrinsic
-def _call2(typingctx, fn, a, b):
+def native_call2(typingctx, fn, a, b):
     """``fn(a, b)`` for a C function ``void fn(void*, void*)`` at address ``fn``."""
     sig = types.void(types.int64, types.int64, types.int64)
 
@@ -412,7 +401,7 @@ def _call2(typingctx, fn, a, b):
 
 
 @intrinsic
-def _call4(typingctx, fn, a, b, c, d):
+def native_call4(typingctx, fn, a, b, c, d):
     """``fn(a, b, c, (int) d)`` for a C function ``void fn(void*, void*, void*, int)``."""
     sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64)
 
@@ -430,9 +419,9 @@ def step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out):
     """One ``mj_step`` of each active simulation: forces in from ``cq``, state out to ``st`` (rows)."""
     for j in range(n):
         r = j if every else ids[j]
-        _call4(fns[1], mp[r], dp[r], cq[r:].ctypes.data, spec_in)
-        _call2(fns[0], mp[r], dp[r])
-        _call4(fns[2], mp[r], dp[r], st[r:].ctypes.data, spec_out)
+        native_call4(fns[1], mp[r], dp[r], cq[r:].ctypes.data, spec_in)
+        native_call2(fns[0], mp[r], dp[r])
+        native_call4(fns[2], mp[r], dp[r], st[r:].ctypes.data, spec_out)
 
 
 @njit(**_JIT)
@@ -464,17 +453,16 @@ def law(kind, P, sc, pc, V1, V2, M2, A, B, t, y, v, th, w, S, C, out):
 
 
 @njit(**_JIT)
-def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, qfrc, spec_in, spec_out, last_time, bad,
-              k0, k_end, control_every, dt, th_lim, rail, u, unew,
+def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, timed, spec_in, spec_out, last_time,
+              bad, k0, k_end, control_every, dt, th_lim, rail, u, unew,
               kind, P, sc, pc, V1, V2, M2, A, B,
-              rows0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out,
-              yv_prev, dist, Mm, ml, inertia, disturbed, use_fu1, use_d2, use_fu2):
+              rows0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out):
     """Steps ``k0 .. k_end - 1`` of the engine's loop for one group; returns ``(k, how)``.
 
     Each step is the Python loop's, in its order: read the state, check it
     (:func:`state_ok`), sin/cos, the law every ``control_every`` steps, its
     finiteness, the metrics row (:func:`confirm`, row ``rows0 + k - k0``), the
-    disturbances (:func:`mujoco_prepare`), :func:`step_all` and MuJoCo's time
+    force and time (:func:`mujoco_prepare`), :func:`step_all` and MuJoCo's time
     check.  ``how`` is one of :data:`RANGE_DONE`, :data:`STATE_CHECK`,
     :data:`BAD_FORCE`, :data:`TIME_STUCK`; steps ``k0 .. k - 1`` are complete.
     """
@@ -497,8 +485,7 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, qfrc, spe
                 u[j] = unew[j]
         confirm(rows0 + k - k0, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
                 late_start, last_out)
-        mujoco_prepare(ids, every, qpos, qvel, ctrl, qfrc, time, u, yv_prev, k == 0, dt, dist, Mm, ml, inertia,
-                       disturbed, use_fu1, use_d2, use_fu2)
+        mujoco_prepare(ids, every, ctrl, when, u, k * dt, timed)
         step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out)
         if not time_advanced(ids, every, time, last_time, bad):
             return k + 1, TIME_STUCK

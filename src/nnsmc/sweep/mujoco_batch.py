@@ -7,24 +7,12 @@ one model.  MuJoCo's ``mj_step`` is called from compiled code
 closed loop; :func:`nnsmc.sweep.engine.run_trials` splits a chunk into small
 groups, one plant each, that its threads share.
 
-**Disturbances.**  The single-run plant adds the scenario's accelerations
-through ``mjcb_passive``, which MuJoCo calls at every RK4 stage with the stage's
-state and time.  That callback is one per process, and a Python one would run,
-holding the GIL, at every stage of every trial; the closest honest equivalent
-used here is:
-
-* ``d1`` (a constant acceleration of ``y``) is the x component of each model's
-  gravity: uniform gravity along the slider gives the generalised force
-  ``M(q) (d1, 0)`` at every stage, which is exactly what the callback adds.
-  This term is therefore identical;
-* the other terms (``d2`` sine, ``Δfu1``, ``Δfu2``) are evaluated once per step
-  and held over its four stages, as the generalised force ``M(q) a`` with the
-  twin's mass matrix, written to ``qfrc_applied``.  They are evaluated at the
-  step's midpoint: time ``t_k + dt/2`` (MuJoCo's ``time``), ``y`` and ``theta``
-  advanced by half a step with their velocities, ``y_dot`` by half the change
-  it had over the previous step.  A start-of-step hold was tried first and
-  differs from the single run by ~1e-3 (relative, final offsets); the midpoint
-  by ~1e-6 for the continuous laws (docs/sweeps.md has the measured values).
+**Disturbances** are those of ``nnsmc run --plant mujoco``, exactly: every
+trial's data holds its scenario in ``userdata``, and the one compiled
+``mjcb_passive`` of :mod:`nnsmc.plants.mujoco_disturbance` adds ``M(q) a`` at
+each RK4 stage, at the stage times ``k dt + (0, dt/2, dt/2, dt)`` (the loop
+writes ``time = k dt`` with the force).  A disturbed trial therefore steps the
+arithmetic of its ``--index`` replay (docs/sweeps.md gives the measured agreement).
 
 A trial whose simulation MuJoCo resets (time does not advance; the single
 plant's rule) fails with the same message as :class:`MujocoPlant`.
@@ -40,7 +28,8 @@ import numpy as np
 
 from ..model import CartPoleParams
 from ..scenarios import Scenario
-from .batch_model import BatchScenario, PlantConstants
+from ..plants.mujoco_disturbance import N_USERDATA, ensure_installed
+from ..plants.mujoco_disturbance import userdata as disturbance_userdata
 from .kernels import BAD_FORCE, TIME_STUCK, mujoco_prepare, run_steps, step_all, time_advanced
 from .mujoco_step import mujoco_functions, mujoco_library, warning_counts
 
@@ -145,7 +134,7 @@ class BatchMujocoPlant:
                  yd: float = 2.0) -> None:
         import mujoco
 
-        from ..plants.mujoco_plant import POINT_INERTIA, build_model
+        from ..plants.mujoco_plant import build_model
 
         self._mujoco = mujoco
         self._fns = mujoco_functions()
@@ -154,10 +143,8 @@ class BatchMujocoPlant:
         self.models = []
         self.dp = np.zeros(0, dtype=np.int64)  # nothing to free until the data exist
         lean = lean_model_path()
-        for p, sc in zip(params, scenarios):
-            model = build_model(p, dt, yd, path=lean, parsed=lean_model_spec())
-            model.opt.gravity[0] = sc.d1  # d1 on y_ddot, exact at every stage (module docstring)
-            self.models.append(model)
+        for p in params:
+            self.models.append(build_model(p, dt, yd, path=lean, parsed=lean_model_spec()))
         n = len(self.models)
         m0 = self.models[0]
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -170,31 +157,31 @@ class BatchMujocoPlant:
         # (an allocation failure is a MuJoCo error: its handler ends the process, mujoco_step)
         self.dp = np.array([lib.mj_makeData(int(a)) for a in self.mp], dtype=np.int64)
         self._n_warning = int(mujoco.mjtWarning.mjNWARNING)
-        # rows (time, y, theta, y_dot, theta_dot) and (ctrl, qfrc_applied[2]): MuJoCo's state layouts
+        # the disturbances: every trial's scenario in its data's userdata, one compiled callback
+        self.disturbed = any(sc.active for sc in scenarios)
+        if self.disturbed:
+            ensure_installed()
+        # rows (time, y, theta, y_dot, theta_dot) and ([time,] ctrl): MuJoCo's state layouts
         self.st = np.zeros((n, nstate))
-        self.cq = np.zeros((n, 3))
         self.time, self.qpos, self.qvel = self.st[:, 0], self.st[:, 1:3], self.st[:, 3:5]
-        self.ctrl, self.qfrc = self.cq[:, 0:1], self.cq[:, 1:3]
+        bits = mujoco.mjtState
+        # disturbed: time = k dt is written with the force, so the stages are the analytic plant's
+        self.spec_in = int(bits.mjSTATE_TIME | bits.mjSTATE_CTRL) if self.disturbed else int(bits.mjSTATE_CTRL)
+        self.cq = np.zeros((n, 2 if self.disturbed else 1))
+        self.when, self.ctrl = (self.cq[:, 0:1], self.cq[:, 1:2]) if self.disturbed else (self.cq[:, 0:0], self.cq)
         x0 = np.asarray(x0, dtype=float).reshape(-1, 4)
         self.qpos[:, 0], self.qpos[:, 1] = x0[:, 0], x0[:, 2]
         self.qvel[:, 0], self.qvel[:, 1] = x0[:, 1], x0[:, 3]
-        for i in range(n):  # the reset data at time 0, with the trial's start, then forward
+        user_bit = int(bits.mjSTATE_USERDATA)
+        for i, sc in enumerate(scenarios):  # the reset data at time 0, with the trial's start, then forward
+            if sc.active:
+                ud = np.zeros(self.models[i].nuserdata)
+                ud[:N_USERDATA] = disturbance_userdata(sc, params[i].L)
+                lib.mj_setState(int(self.mp[i]), int(self.dp[i]), ud.ctypes.data, user_bit)
             row = self.st[i].ctypes.data
             lib.mj_setState(int(self.mp[i]), int(self.dp[i]), row, self.spec_out)
             lib.mj_forward(int(self.mp[i]), int(self.dp[i]))
             lib.mj_getState(int(self.mp[i]), int(self.dp[i]), row, self.spec_out)
-        self.scen = BatchScenario(scenarios)
-        sc = self.scen
-        self.disturbed = sc.use_d2 or sc.use_fu1 or sc.use_fu2  # d1 is in the gravity
-        ctrl_bits = mujoco.mjtState.mjSTATE_CTRL
-        # qfrc_applied stays 0 without disturbances: then only the force is written
-        self.spec_in = int(ctrl_bits | mujoco.mjtState.mjSTATE_QFRC_APPLIED) if self.disturbed else int(ctrl_bits)
-        self.yv_prev = np.zeros(n)  # y_dot of the previous step (mujoco_prepare keeps it)
-        # the twin's mass matrix: [[M+m, ml cos], [ml cos, J' + m l^2]] with MuJoCo's tiny J' for J = 0
-        pc = PlantConstants.of(params)
-        self.Mm = pc.M + pc.m
-        self.ml = pc.ml
-        self.I = np.where(pc.J > 0, pc.J, POINT_INERTIA) + pc.ml * pc.lc
         self.ids = np.arange(n, dtype=np.int64)
         self.all = True
         self.last_time = self.time.copy()
@@ -221,15 +208,9 @@ class BatchMujocoPlant:
         self.step_begin(u, k)
         self.step_end()
 
-    def _prepare(self, u: Arr, k: int) -> None:
-        sc = self.scen
-        mujoco_prepare(self.ids, self.all, self.qpos, self.qvel, self.ctrl, self.qfrc, self.time, u, self.yv_prev,
-                       k == 0, self.dt, sc.values, self.Mm, self.ml, self.I, self.disturbed, sc.use_fu1, sc.use_d2,
-                       sc.use_fu2)
-
     def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
-        """Write the controls and disturbances and step."""
-        self._prepare(u, k)
+        """Write the forces (and, disturbed, the time ``k dt``) and step."""
+        mujoco_prepare(self.ids, self.all, self.ctrl, self.when, u, k * self.dt, self.disturbed)
         step_all(self._fns, self.mp, self.dp, self.ids, self.all, len(self.ids), self.cq, self.st, self.spec_in,
                  self.spec_out)
 
@@ -271,21 +252,19 @@ class BatchMujocoPlant:
         if fast is None or n == 0 or k_end <= k:
             return k, -1, None
         # the compiled loop indexes these without bounds checks (and without the GIL)
-        per_trial = (u, acc.prev[0], acc.late_start, self.yv_prev, self.Mm, self.scen.values, *fast[7], *fast[8])
+        per_trial = (u, acc.prev[0], acc.late_start, *fast[7], *fast[8])
         if any(len(a) not in (0, n) for a in per_trial if a.ndim) or len(u) != n or len(acc.late_start) != n:
             raise RuntimeError(f"batched MuJoCo plant: per-trial arrays out of step with its {n} trials")
-        sc = self.scen
         unew = np.empty(n)
         bad = self._bad[:n]
         kind, P, scv, pcv, V1, V2, M2, A, B = fast
         k1, how = run_steps(self._fns, self.mp, self.dp, self.ids, self.all, self.st, self.cq, self.qpos, self.qvel,
-                            self.time, self.ctrl, self.qfrc, self.spec_in, self.spec_out, self.last_time, bad,
+                            self.time, self.ctrl, self.when, self.disturbed, self.spec_in, self.spec_out,
+                            self.last_time, bad,
                             k, k_end, control_every, self.dt, th_lim, rail, u, unew,
                             kind, P, scv, pcv, V1, V2, M2, A, B,
                             acc.rows, acc.yd, acc.band, acc.prev, acc.s1, acc.s2, acc.u_max, acc.u_prev2, acc.tv,
-                            acc.theta_max, acc.late_max, acc.late_start, acc.last_out,
-                            self.yv_prev, sc.values, self.Mm, self.ml, self.I, self.disturbed, sc.use_fu1,
-                            sc.use_d2, sc.use_fu2)
+                            acc.theta_max, acc.late_max, acc.late_start, acc.last_out)
         acc.rows += k1 - k
         stepped = k1 - k
         if stepped:
@@ -310,16 +289,13 @@ class BatchMujocoPlant:
     def take(self, keep: Arr) -> None:
         self.ids = self.ids[keep]
         self.all = len(self.ids) == len(self.models)
-        self.Mm, self.ml, self.I = self.Mm[keep], self.ml[keep], self.I[keep]
-        self.yv_prev = self.yv_prev[keep]
-        self.scen.take(keep)
 
     def close(self) -> None:
         """Free the data, drop the state arrays and the models (the engine calls it at the end; idempotent)."""
         dp, self.dp = self.dp, np.zeros(0, dtype=np.int64)
         for a in dp.tolist():
             self._lib.mj_deleteData(a)
-        self.qpos = self.qvel = self.ctrl = self.qfrc = self.time = None  # type: ignore[assignment]
+        self.qpos = self.qvel = self.ctrl = self.when = self.time = None  # type: ignore[assignment]
         self.st = self.cq = None  # type: ignore[assignment]
         self.mp = np.zeros(0, dtype=np.int64)
         self.models = []

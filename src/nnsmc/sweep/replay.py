@@ -21,26 +21,9 @@ from typing import Any
 
 from .. import outputs
 from ..metrics import METRIC_KEYS
-from ..runner import RunResult, make_controller, simulate
 from ..versions import versions
-from .engine import run_trials, success_of
+from .engine import run_trials, single_trial, success_of
 from .spec import SweepSpec, Trial
-
-
-def single_run(spec: SweepSpec, controller: str, trial: Trial) -> RunResult:
-    """The trial with the single-run code path (the runner, the plant classes of ``nnsmc run``)."""
-    cfg = spec.configs[controller]
-    dt = spec.run["dt"]
-    if spec.plant == "mujoco":
-        from ..plants.mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(trial.params, trial.scenario, dt, yd=spec.run["yd"])
-    else:
-        from ..plants.analytic import AnalyticPlant
-
-        plant = AnalyticPlant(trial.params, trial.scenario, dt)
-    return simulate(plant, make_controller(cfg), trial.x0, cfg.n_steps, dt=dt, yd=spec.run["yd"],
-                    theta_limit=spec.run["theta_limit"], rail=spec.run["rail"], control_every=cfg.control_every)
 
 
 def batched_run(spec: SweepSpec, controller: str, trial: Trial) -> dict[str, Any]:
@@ -69,7 +52,7 @@ def replay(spec: SweepSpec, controller: str, index: int, out: str | Path | None 
     """Run trial ``index`` of ``controller`` both ways; write the single run's files to ``out``."""
     trial = spec.trial(index)
     batch = batched_run(spec, controller, trial)
-    single = single_run(spec, controller, trial)
+    single = single_trial(spec, controller, trial)
     cfg = spec.configs[controller]
     ok, why = success_of(batch, spec.success)
     info = {

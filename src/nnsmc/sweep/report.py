@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import outputs
+from ..outputs import write_figure
 from .spec import SweepSpec, build_spec
 from .store import SPEC_FILE, read_results
 
@@ -91,12 +92,6 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> Path:
-    from ..report.figures import _save as save_figure  # one atomic PNG writer for every report
-
-    return save_figure(fig, path)
-
-
 def plot_success(path: Path, rows: list[dict[str, Any]], title: str) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(max(4.5, 1.1 * len(rows) + 2), 3.6))
@@ -112,7 +107,7 @@ def plot_success(path: Path, rows: list[dict[str, Any]], title: str) -> Path:
     ax.set_ylabel("success rate [%] (Wilson 95 %)")
     ax.set_title(title)
     ax.grid(axis="y", alpha=0.3)
-    return _save(fig, path)
+    return write_figure(fig, path)
 
 
 def plot_metrics(path: Path, df, spec: SweepSpec) -> Path:
@@ -134,7 +129,7 @@ def plot_metrics(path: Path, df, spec: SweepSpec) -> Path:
         ax.set_title(label, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("Metric distributions per controller (box: quartiles, whiskers: min to max; finite values)", fontsize=10)
-    return _save(fig, path)
+    return write_figure(fig, path)
 
 
 def plot_parameter(path: Path, df, spec: SweepSpec, name: str, bins: int = 10) -> Path:
@@ -172,7 +167,7 @@ def plot_parameter(path: Path, df, spec: SweepSpec, name: str, bins: int = 10) -
     a2.set_ylabel("late max |y - yd| [m] (x: diverged)")
     a2.grid(alpha=0.3)
     fig.suptitle(f"Success and error against {name} ({spec.randomize[name].describe()})", fontsize=10)
-    return _save(fig, path)
+    return write_figure(fig, path)
 
 
 def describe_spec(spec: SweepSpec) -> list[str]:

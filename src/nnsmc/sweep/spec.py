@@ -363,13 +363,9 @@ def build_spec(data: dict[str, Any]) -> SweepSpec:
         names = [names]
     if not isinstance(names, list) or not names or not all(isinstance(c, str) for c in names):
         raise InputError(f"spec: controllers = {names!r} is not allowed: it must be a non-empty list of names")
-    from .batch_controllers import BATCHED
-
     ctrls: list[str] = []
     for c in names:
-        controller_class(c)  # unknown controller: one line, status 2
-        if c not in BATCHED:
-            raise InputError(f"controller {c!r} has no batched version; batched: {', '.join(BATCHED)}")
+        controller_class(c)  # unknown controller: one line, status 2 (one without a compiled law runs per trial)
         if c not in ctrls:
             ctrls.append(c)
     plant = str(data.get("plant", "analytic"))
@@ -460,10 +456,10 @@ def _check_support(name: str, dist: Dist) -> None:
 def _check_surface(cfg: RunConfig) -> None:
     from ..surface import Surface, admissibility
 
-    g = cfg.controller_params()
-    if not all(k in g for k in ("c1", "c2", "alpha1", "alpha2")):
+    surf = Surface.from_params(cfg.controller_params())
+    if surf is None:
         return
-    verdict = admissibility(Surface(g["c1"], g["c2"], g["alpha1"], g["alpha2"]), cfg.nominal_params())
+    verdict = admissibility(surf, cfg.nominal_params())
     if not verdict["stable"]:
         raise InputError(f"{cfg.controller}: sliding surface not admissible: {verdict['reason']} "
                          f"(nnsmc check-surface explains; force = true or --force runs it anyway)")
