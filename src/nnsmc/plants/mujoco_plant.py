@@ -343,8 +343,6 @@ class MujocoPlant:
                                 if i >= 0)
         self._contact_log: list[tuple[int, float]] = []
         self._wrench = np.zeros(6)
-        if self._stops:
-            self.step = self._step_with_contacts  # type: ignore[method-assign]
 
     @classmethod
     def from_config(cls, cfg: Any, integrator: str = "rk4") -> "MujocoPlant":
@@ -374,20 +372,13 @@ class MujocoPlant:
         self._steps = 0
         identity = (self._sq, self._hq, self._sd, self._hd, self._act, self._sign, self._up, self._gain) == \
             (0, 1, 0, 1, 0, 1.0, 0.0, 1.0)
-        if not identity or self.u_limit is not None:
-            self.state = self._state_mapped  # type: ignore[method-assign]
-            self._apply = self._apply_mapped
-        else:
-            self._apply = None
+        # the twin's identity mapping keeps the per-step path short (benchmarks/bench_step.py)
+        self._mapped = not identity or self.u_limit is not None
 
     def to_mujoco(self, x: Sequence[float]) -> tuple[float, float, float, float]:
         """``(q_slider, q_hinge, v_slider, v_hinge)`` for the state ``x`` in nnsmc's convention."""
         s = self._sign
         return (float(x[0]), self._up + s * float(x[2]), float(x[1]), s * float(x[3]))
-
-    def _state_mapped(self) -> State:
-        q, v, s = self._q_mv, self._v_mv, self._sign
-        return (q[self._sq], v[self._sd], s * (q[self._hq] - self._up), s * v[self._hd])
 
     def _apply_mapped(self, u: float) -> None:
         a = u / self._gain
@@ -453,11 +444,11 @@ class MujocoPlant:
         self._fault = self._warning_text() if self._warning_log else None
 
     def step(self, u: float) -> None:
-        if self._apply is None:
-            self._u_mv[0] = u
-        else:
-            self._apply(u)
+        if self._mapped:
+            self._apply_mapped(u)
             self._steps += 1
+        else:
+            self._u_mv[0] = u
         data = self.data
         if self._disturbed:  # the RK4 stages at k dt + (0, dt/2, dt/2, dt): the analytic plant's times
             data.time = self._k * self.dt
@@ -469,10 +460,8 @@ class MujocoPlant:
             self._fault = self._warning_text()
         self._last_time = t
         self._k += 1
-
-    def _step_with_contacts(self, u: float) -> None:
-        MujocoPlant.step(self, u)
-        self._record_contacts()
+        if self._stops:
+            self._record_contacts()
 
     def _record_contacts(self) -> None:
         """Cart-stop contacts MuJoCo holds after the last step (its last RK4 stage) or ``mj_forward``."""
@@ -487,6 +476,9 @@ class MujocoPlant:
 
     def state(self) -> State:
         q, v = self._q_mv, self._v_mv
+        if self._mapped:
+            s = self._sign
+            return (q[self._sq], v[self._sd], s * (q[self._hq] - self._up), s * v[self._hd])
         return (q[0], v[0], q[1], v[1])
 
     def annotate(self, result: Any) -> None:

@@ -1,0 +1,82 @@
+"""Headless video and pictures of recorded runs.
+
+A frame is drawn from the *recorded* state, not by simulating again: the row
+of ``trajectory.csv`` at the frame's time (the latest row not after it) is
+written into ``qpos``/``qvel`` of the MJCF twin built with the run's true
+parameters and target (``config.json``), ``mj_forward`` places the bodies, and
+``mujoco.Renderer`` draws the scene seen by the cart-following camera
+``track``.  Added to the scene: an arrow pushing the cart, its length
+proportional to the force ``u`` (0.6 m at the 99th percentile of ``|u|``),
+and, for comparisons, a translucent ghost of a second run.  A caption (time,
+controller, scenario, plant, y, theta, u) is drawn onto the image with Pillow.
+
+Frames are rendered in this process or, split by chunks of frame indices, in
+worker processes (``spawn``), each with its own ``mujoco.Renderer``, always
+closed (an unclosed one prints "Exception ignored" under OSMesa).  Videos are
+H.264 MP4 written through mediapy and ffmpeg to a temporary name and renamed
+when complete.
+
+Two of the twin's visual settings are changed for speed on Mesa's software
+rasteriser (llvmpipe, measured here at 640x480): floor reflection is off (with
+a reflectance of 0.05 it is barely visible and draws the scene twice, about 3x
+the render time), and videos are drawn without multisampling (``samples=0``,
+1.7x faster; H.264 hides the difference; posters keep the twin's 4).  Shadows
+are kept.
+
+The entry points are :func:`write_video`, :func:`render_frames` and
+:func:`write_poster`, driven by a :class:`Job` that :func:`make_job` builds from
+:class:`RunRecord` objects (:meth:`RunRecord.from_dir`, :meth:`RunRecord.from_result`).
+
+The package's modules, one job each: :mod:`.settings` (defaults, recorded runs,
+what to draw), :mod:`.captions`, :mod:`.frames` (the renderer and its worker
+processes) and :mod:`.files` (ffmpeg, videos, posters); everything is
+re-exported here.
+"""
+
+from __future__ import annotations
+
+from .settings import (  # noqa: F401
+    FPS,
+    HEIGHT,
+    MAX_HEIGHT,
+    MAX_WIDTH,
+    WIDTH,
+    ARROW_CLIP,
+    ARROW_LENGTH,
+    ARROW_RGBA,
+    CAMERA,
+    CHUNK,
+    FFMPEG_HINT,
+    GHOST_RGBA,
+    Job,
+    Panel,
+    RunRecord,
+    SAMPLES,
+    VideoSettings,
+    default_workers,
+    force_reference,
+    frame_times,
+    make_job,
+    make_panel,
+    sample,
+    sample_column,
+)
+from .captions import (  # noqa: F401
+    caption_lines,
+    draw_caption,
+)
+from .frames import (  # noqa: F401
+    FrameRenderer,
+    iter_frames,
+    render_frames,
+)
+from .files import (  # noqa: F401
+    find_ffmpeg,
+    grid,
+    poster_times,
+    preflight,
+    render_run,
+    write_poster,
+    write_video,
+)
+from ...errors import RenderError  # noqa: F401

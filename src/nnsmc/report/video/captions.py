@@ -1,0 +1,100 @@
+"""The caption drawn onto each frame (Pillow): its font, size and lines."""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .settings import Panel
+
+
+# --- captions -----------------------------------------------------------------------
+@functools.lru_cache(maxsize=8)
+def _font(size: int) -> tuple[Any, bool]:
+    """A TrueType font of ``size`` px and whether it has Greek letters (DejaVu Sans from matplotlib)."""
+    from PIL import ImageFont
+
+    spec = importlib.util.find_spec("matplotlib")
+    for loc in (spec.submodule_search_locations or []) if spec else []:
+        path = Path(loc) / "mpl-data" / "fonts" / "ttf" / "DejaVuSans.ttf"
+        if path.is_file():
+            try:
+                # the basic layout engine: plain left-to-right text, 25 % faster than raqm
+                return ImageFont.truetype(str(path), size, layout_engine=ImageFont.Layout.BASIC), True
+            except OSError:
+                pass
+    return ImageFont.load_default(size=size), False
+
+
+_sizes: dict[tuple[int, int, int], int] = {}
+
+
+def _caption_size(h: int, w: int, n_chars: int, sample_line: str) -> int:
+    """Font size for an image of ``h`` x ``w``: ``h / 27`` px, smaller if the text would not fit.
+
+    Measured once per image size and line length (in steps of 8 characters), not per frame.
+    """
+    key = (h, w, n_chars // 8)
+    size = _sizes.get(key)
+    if size is None:
+        size = max(9, round(h / 27))
+        font, _ = _font(size)
+        chars = (n_chars // 8 + 1) * 8
+        widest = font.getlength(sample_line) * chars / max(1, len(sample_line)) + 8
+        if widest > w:  # a small or narrow image: shrink the text to fit its width
+            size = max(6, int(size * w / widest))
+        _sizes[key] = size
+    return size
+
+
+def draw_caption(image: np.ndarray, lines: Sequence[str], *, warn_last: bool = False) -> None:
+    """Draw ``lines`` of text on a darkened band at the top of ``image`` (in place)."""
+    from PIL import Image, ImageDraw
+
+    h, w = image.shape[:2]
+    greek = _font(9)[1]
+    if not greek:
+        lines = [ln.replace("θ", "theta") for ln in lines]
+    longest = max(lines, key=len)
+    size = _caption_size(h, w, len(longest), longest)
+    font, _ = _font(size)
+    step = round(size * 1.3)
+    pad = max(2, size // 3)
+    band_h = min(h, 2 * pad + step * len(lines))
+    band = image[:band_h]
+    band //= 3  # darken behind the text
+    pil = Image.fromarray(band)
+    draw = ImageDraw.Draw(pil)
+    for i, line in enumerate(lines):
+        color = (255, 140, 120) if (warn_last and i == len(lines) - 1) else (240, 240, 240)
+        draw.text((pad + 2, pad + i * step), line, font=font, fill=color)
+    band[:] = np.asarray(pil)
+
+
+def _fmt(v: float, spec: str) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    text = format(v, spec)
+    return format(0.0, spec) if float(text) == 0.0 else text  # no "-0.0"
+
+
+def caption_lines(panel: Panel, i: int, t: float) -> tuple[list[str], bool]:
+    y, _, th, _ = panel.states[i]
+    lines = [f"t = {t:5.2f} s   {panel.title}",
+             f"y = {_fmt(y, '+.3f')} m   θ = {_fmt(th, '+.3f')} rad   u = {_fmt(float(panel.u[i]), '+.1f')} N"]
+    if panel.ghost is not None:
+        g = panel.ghost
+        lines.append(f"ghost ({g.title}): y = {_fmt(g.states[i, 0], '+.3f')} m, θ = {_fmt(g.states[i, 2], '+.3f')} rad")
+    if panel.contact is not None and math.isfinite(panel.contact[i]) and panel.contact[i] > 0:
+        lines.append(f"end stop hit: contact force {panel.contact[i]:.0f} N")
+    ended = bool(panel.ended[i])
+    if ended:
+        lines.append(panel.note)
+    return lines, ended
+
+
