@@ -160,17 +160,22 @@ def steps_for(duration: float, dt: float) -> int:
     return int(n)
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Load a TOML config file, with a one-line error for a missing or broken file."""
+def load_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
+    """Parse the TOML file ``path`` (a ``what``: config file, spec file) with one-line errors."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"config file not found: {path}")
+        raise InputError(f"{what} not found: {path}")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"config file {path} is not valid TOML: {exc}") from None
+        raise InputError(f"{what} {path} is not valid TOML: {exc}") from None
     except UnicodeDecodeError:
-        raise InputError(f"config file {path} is not UTF-8 text") from None
+        raise InputError(f"{what} {path} is not UTF-8 text") from None
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Load a TOML config file, with a one-line error for a missing or broken file."""
+    data = load_toml(path)
     unknown = sorted(set(data) - set(TOML_KEYS))
     if unknown:
         raise InputError(f"config file {path}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(TOML_KEYS)}")

@@ -18,6 +18,18 @@ COLORS = {"smc": "tab:red", "smc-sat": "tab:orange", "iansmc": "tab:blue", "nnsm
 STYLE = {0.8: "--", 1.2: "-"}
 
 
+def _finish(fig, ax, path, title: str, ylabel: str, xlim: float | None, ncol: int) -> Path:
+    """Title, time axis, grid and legend of a one-axis time plot, then the PNG."""
+    ax.set_title(title)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    if xlim:
+        ax.set_xlim(0, xlim)
+    ax.legend(fontsize=8, ncol=ncol)
+    return write_figure(fig, Path(path))
+
+
 def _get(rec: dict, name: str) -> np.ndarray:
     if name in rec["_extra"]:
         return rec["_extra"][name]
@@ -34,14 +46,7 @@ def compare(path: Path, records: list[dict], signal: str, title: str, ylabel: st
         y = _get(r, signal) - offset
         ax.plot(_get(r, "t"), y, STYLE.get(r["mass_scale"], "-"), color=COLORS.get(r["controller"]), lw=1.2,
                 label=legend_key(r))
-    ax.set_title(title)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    if xlim:
-        ax.set_xlim(0, xlim)
-    ax.legend(fontsize=8, ncol=2)
-    return write_figure(fig, Path(path))
+    return _finish(fig, ax, path, title, ylabel, xlim, ncol=2)
 
 
 def multi(path: Path, rec: dict, signals: list[tuple[str, str]], title: str, xlim: float | None = None) -> Path:
@@ -64,14 +69,7 @@ def overlay(path: Path, rec: dict, signals: list[tuple[str, str, str]], title: s
     fig, ax = plt.subplots(figsize=(8, 4))
     for name, label, style in signals:
         ax.plot(_get(rec, "t"), _get(rec, name), style, lw=1.2, label=label)
-    ax.set_title(title)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    if xlim:
-        ax.set_xlim(0, xlim)
-    ax.legend(fontsize=8)
-    return write_figure(fig, Path(path))
+    return _finish(fig, ax, path, title, ylabel, xlim, ncol=1)
 
 
 def plant_difference(path: Path, pairs: list[tuple[str, np.ndarray, np.ndarray]]) -> Path:

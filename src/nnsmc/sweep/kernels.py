@@ -128,6 +128,19 @@ def _accel(P, i, t, y, yv, th, use_fu1, use_d2, use_fu2):
                           t, y, yv, th, use_fu1, use_d2, use_fu2)
 
 
+@njit(inline="always", **_JIT)
+def _stage(P, i, t, y, v, th, w, sn, cs, ui, active, use_fu1, use_d2, use_fu2):
+    """``(y_ddot, theta_ddot)`` of trial ``i`` at one RK4 stage (``sn``, ``cs``: sin and cos of ``th``)."""
+    f1, f2, b1, q = _terms_sc(P[i, ML], P[i, INERTIA], P[i, MM_INERTIA], P[i, MLMLG], P[i, MMMLG], sn, cs, w)
+    a = f1 + b1 * ui
+    b = f2 - q * ui
+    if active:
+        ay, ath = _accel(P, i, t, y, v, th, use_fu1, use_d2, use_fu2)
+        a = a + ay
+        b = b + ath
+    return a, b
+
+
 @njit(**_JIT)
 def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, S, C):
     """One classical RK4 step of eq. 14 for every trial, in place (:func:`nnsmc.model.rk4_step`).
@@ -135,51 +148,26 @@ def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, S, C):
     ``P`` (N, 11) per-trial constants (columns ``ML`` ...), ``X`` (4, N) the state
     ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``,
     ``S`` and ``C`` sin and cos of ``theta`` (the first stage's, shared with the law).
-
-    The four stages are written out on purpose: folded into a ``_deriv(P, i, ...)``
-    helper they gave the same bits but measured 1.3-2x slower (1130-1146 against
-    543-848 µs per step of 2048 trials, min of 12 runs each, the same afternoon).
+    The stages are :func:`_stage`, inlined by numba (a called helper measured 1.3-2x slower).
     """
     h2 = 0.5 * dt
     k6 = dt / 6.0
     for i in range(X.shape[1]):
-        ml, inr, mmi, mlg, mmg = P[i, ML], P[i, INERTIA], P[i, MM_INERTIA], P[i, MLMLG], P[i, MMMLG]
         y, v, th, w, ui = X[0, i], X[1, i], X[2, i], X[3, i], u[i]
-        f1, f2, b1, q = _terms_sc(ml, inr, mmi, mlg, mmg, S[i], C[i], w)
-        a1 = f1 + b1 * ui
-        b1_ = f2 - q * ui
-        if active:
-            ay, ath = _accel(P, i, t, y, v, th, use_fu1, use_d2, use_fu2)
-            a1 = a1 + ay
-            b1_ = b1_ + ath
-        v2, th2, w2 = v + h2 * a1, th + h2 * w, w + h2 * b1_
-        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th2, w2)
-        a2 = f1 + b1 * ui
-        b2_ = f2 - q * ui
-        if active:
-            ay, ath = _accel(P, i, t + h2, y + h2 * v, v2, th2, use_fu1, use_d2, use_fu2)
-            a2 = a2 + ay
-            b2_ = b2_ + ath
-        v3, th3, w3 = v + h2 * a2, th + h2 * w2, w + h2 * b2_
-        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th3, w3)
-        a3 = f1 + b1 * ui
-        b3_ = f2 - q * ui
-        if active:
-            ay, ath = _accel(P, i, t + h2, y + h2 * v2, v3, th3, use_fu1, use_d2, use_fu2)
-            a3 = a3 + ay
-            b3_ = b3_ + ath
-        v4, th4, w4 = v + dt * a3, th + dt * w3, w + dt * b3_
-        f1, f2, b1, q = _terms(ml, inr, mmi, mlg, mmg, th4, w4)
-        a4 = f1 + b1 * ui
-        b4_ = f2 - q * ui
-        if active:
-            ay, ath = _accel(P, i, t + dt, y + dt * v3, v4, th4, use_fu1, use_d2, use_fu2)
-            a4 = a4 + ay
-            b4_ = b4_ + ath
+        a1, b1 = _stage(P, i, t, y, v, th, w, S[i], C[i], ui, active, use_fu1, use_d2, use_fu2)
+        v2, th2, w2 = v + h2 * a1, th + h2 * w, w + h2 * b1
+        a2, b2 = _stage(P, i, t + h2, y + h2 * v, v2, th2, w2, math.sin(th2), math.cos(th2), ui,
+                        active, use_fu1, use_d2, use_fu2)
+        v3, th3, w3 = v + h2 * a2, th + h2 * w2, w + h2 * b2
+        a3, b3 = _stage(P, i, t + h2, y + h2 * v2, v3, th3, w3, math.sin(th3), math.cos(th3), ui,
+                        active, use_fu1, use_d2, use_fu2)
+        v4, th4, w4 = v + dt * a3, th + dt * w3, w + dt * b3
+        a4, b4 = _stage(P, i, t + dt, y + dt * v3, v4, th4, w4, math.sin(th4), math.cos(th4), ui,
+                        active, use_fu1, use_d2, use_fu2)
         X[0, i] = y + k6 * (v + 2.0 * v2 + 2.0 * v3 + v4)
         X[1, i] = v + k6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         X[2, i] = th + k6 * (w + 2.0 * w2 + 2.0 * w3 + w4)
-        X[3, i] = w + k6 * (b1_ + 2.0 * b2_ + 2.0 * b3_ + b4_)
+        X[3, i] = w + k6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
 
 
 @njit(**_JIT)

@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from .. import scenarios
-from ..config import RunConfig, resolve
+from ..config import RunConfig, load_toml, resolve
 from ..controllers import controller_class
 from ..errors import InputError
 from ..model import CartPoleParams
@@ -307,7 +307,7 @@ def load_spec(path: str | Path | None = None, *, sets: list[str] | None = None,
     """Read, merge and validate a sweep spec: the file, then ``--set``, ``--randomize``, then the flags."""
     data: dict[str, Any] = {}
     if path is not None:
-        data = _read_spec_file(path)
+        data = load_toml(path, "spec file")
     for pair in sets or []:
         data = _merge(data, parse_set(pair))
     for pair in randomize or []:
@@ -325,18 +325,6 @@ def load_spec(path: str | Path | None = None, *, sets: list[str] | None = None,
         if value is not None:
             data[key] = value
     return build_spec(data)
-
-
-def _read_spec_file(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"spec file not found: {path}")
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"spec file {path} is not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"spec file {path} is not UTF-8 text") from None
 
 
 def _check_param_name(name: str) -> None:
