@@ -120,8 +120,8 @@ def cpu_split(spec, controller: str, steps: int = 1000) -> tuple[float, float]:
     """
     from nnsmc.sweep.batch_controllers import make_batch_controller
     from nnsmc.sweep.engine import make_batch_plant, simulate_batch
-    from nnsmc.sweep.kernels import step_all
-    from nnsmc.sweep.mujoco_step import GROUP_SIZE
+    from nnsmc.kernels import step_all
+    from nnsmc.sweep.engine import GROUP_SIZE
     from nnsmc.sweep.streaming import late_start_row
 
     trials = [spec.trial(i) for i in range(spec.n)]

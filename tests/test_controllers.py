@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from nnsmc import resolve, run
-from nnsmc.controllers.rbf import basis, basis_scalar
+from nnsmc.controllers.rbf import basis_scalar
 from nnsmc.runner import make_controller
 
 CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc")
@@ -55,8 +55,8 @@ def test_rbf_gradients_match_finite_differences():
             # Central differences: truncation O(h²) ~ 1e-12, round-off ~ 1e-16/h = 1e-10.
             assert abs(dm[j] - fd_m) < 1e-8
             assert abs(ds[j] - fd_s) < 1e-8
-        # The vector basis agrees with the scalar one for a 1-d input.
-        np.testing.assert_allclose(basis(np.array([s]), m[:, None], sigma), phi, rtol=1e-14)
+        # The activations are eq. 15's Gaussians.
+        np.testing.assert_allclose(phi, np.exp(-(s - m) ** 2 / sigma**2), rtol=1e-14)
 
 
 def test_lyapunov_function_decreases_outside_the_boundary_layer():

@@ -214,7 +214,7 @@ def test_analytic_batch_steps_bit_for_bit_like_the_scalar_plant():
 
 def test_sine_and_cosine_of_the_kernels_are_those_of_math():
     # the compiled kernels rely on it for bit-for-bit stages (numba calls libm, as math does)
-    from nnsmc.sweep import kernels
+    from nnsmc import kernels
 
     x = np.random.default_rng(0).uniform(-20, 20, 20000)
     S, C = np.empty_like(x), np.empty_like(x)
@@ -321,7 +321,7 @@ FAILING = ["scenario=unmatched", "duration=0.8", 'randomize.theta0={dist="choice
 def test_mujoco_compiled_loop_gives_the_python_loop_bits(controller, period, monkeypatch):
     # kernels.run_steps runs whole steps of engine._closed_loop; it must be the same loop,
     # also with the force held over several steps (control_period)
-    from nnsmc.sweep.kernels import RANGE_DONE, STATE_CHECK, TIME_STUCK
+    from nnsmc.kernels import RANGE_DONE, STATE_CHECK, TIME_STUCK
 
     sets = FAILING + ([f"control_period={period}"] if period else [])
     spec = load_spec(None, controllers=[controller], n=12, seed=3, plant="mujoco", sets=sets)
@@ -353,10 +353,10 @@ def test_mujoco_compiled_loop_hands_a_non_finite_force_and_a_warning_to_python(m
 
     def huge_lqr(cfg, n):
         c = make_batch_controller(cfg, n)
-        c.k = np.array([0.0, 0.0, 1e308, 1e308])
+        c.scalar.gain[:] = (0.0, 0.0, 1e308, 1e308)  # the law's gain: the batch shares the scalar's array
         return c
 
-    from nnsmc.sweep.kernels import BAD_FORCE
+    from nnsmc.kernels import BAD_FORCE
 
     monkeypatch.setattr(engine, "make_batch_controller", huge_lqr)
     spec = load_spec(None, controllers=["lqr"], n=6, seed=3, plant="mujoco",
@@ -383,8 +383,8 @@ def test_raw_mujoco_data_counts_warnings_as_the_bindings_do():
     import mujoco
 
     from nnsmc.plants.mujoco_plant import model_path
-    from nnsmc.sweep.kernels import step_all
-    from nnsmc.sweep.mujoco_step import mujoco_functions, mujoco_library, warning_counts
+    from nnsmc.kernels import step_all
+    from nnsmc.plants.mujoco_native import mujoco_functions, mujoco_library, warning_counts
 
     m = mujoco.MjModel.from_xml_path(str(model_path()))
     lib, fns = mujoco_library(), mujoco_functions()
@@ -455,7 +455,7 @@ def test_the_lean_model_is_complete_when_threads_ask_for_it_at_once(monkeypatch)
 def test_kernels_keep_numpy_semantics_for_bad_values():
     # a zero determinant or g_S gives inf/NaN (numba's default would raise ZeroDivisionError),
     # and NaN passes the sign and the clips, so the engine sees a non-finite value and stops the trial
-    from nnsmc.sweep import kernels
+    from nnsmc import kernels
 
     P = np.ones((2, kernels.N_PLANT_COLS))  # ml = inertia = (M+m) inertia = 1: det = 1 - cos^2 = 0 at theta = 0
     X = np.zeros((4, 2))

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Callable
+from typing import Any, Callable, Sequence
 
 from .errors import InputError
 
@@ -90,6 +90,41 @@ class CartPoleParams:
 
     def as_dict(self) -> dict[str, float]:
         return {"M": self.M, "m": self.m, "L": self.L, "g": self.g, "J": self.J, "l": self.lc}
+
+
+class PlantConstants:
+    """The products of parameters that :func:`terms` needs, for scalars or per-trial arrays.
+
+    Parameters
+    ----------
+    M, m, lc, J, g : float or ndarray
+        Cart mass, pendulum mass, hinge to centre of mass, inertia about the
+        centre of mass, gravity.
+    """
+
+    __slots__ = ("M", "m", "lc", "J", "g", "ml", "inertia", "Mm_inertia", "mlmlg", "Mmmlg")
+
+    def __init__(self, M: Any, m: Any, lc: Any, J: Any, g: Any) -> None:
+        self.M, self.m, self.lc, self.J, self.g = M, m, lc, J, g
+        self.ml = m * lc
+        self.inertia = J + self.ml * lc
+        self.Mm_inertia = (M + m) * self.inertia  # (p.M + p.m) * inertia
+        self.mlmlg = self.ml * self.ml * g  # ml * ml * p.g (then * s * c)
+        self.Mmmlg = (M + m) * self.ml * g  # (p.M + p.m) * ml * p.g (then * s)
+
+    @classmethod
+    def of(cls, params: "Sequence[CartPoleParams] | CartPoleParams") -> "PlantConstants":
+        """Constants of one plant (Python floats) or of one plant per trial (arrays)."""
+        if isinstance(params, CartPoleParams):
+            return cls(params.M, params.m, params.lc, params.J, params.g)
+        import numpy as np
+
+        arr = lambda name: np.array([getattr(p, name) for p in params], dtype=float)  # noqa: E731
+        return cls(arr("M"), arr("m"), arr("lc"), arr("J"), arr("g"))
+
+    def row(self) -> tuple[float, float, float, float, float]:
+        """``(ml, inertia, (M+m) inertia, ml ml g, (M+m) ml g)``: what the compiled laws take as ``pc``."""
+        return (self.ml, self.inertia, self.Mm_inertia, self.mlmlg, self.Mmmlg)
 
 
 def terms(p: CartPoleParams, theta: float, theta_dot: float) -> tuple[float, float, float, float]:

@@ -55,14 +55,17 @@ class Surface:
     def value(self, x: State, yd: float) -> float:
         return self.alpha1 * (self.c1 * (x[0] - yd) + x[1]) + self.alpha2 * (self.c2 * x[2] + x[3])
 
-    def equivalent(self, p: CartPoleParams, x: State, yd: float) -> tuple[float, float, float]:
-        """``(S, ueq, g_S)`` at state ``x`` for the model ``p`` (eq. 4-8)."""
-        f1, f2, b1, b2 = terms(p, x[2], x[3])
-        a1, a2 = self.alpha1, self.alpha2
-        s = a1 * (self.c1 * (x[0] - yd) + x[1]) + a2 * (self.c2 * x[2] + x[3])
-        gs = a1 * b1 + a2 * b2
-        ueq = -(a1 * (self.c1 * x[1] + f1) + a2 * (self.c2 * x[3] + f2)) / gs
-        return s, ueq, gs
+    def equivalent(self, p: CartPoleParams, x: State, yd: float,
+                   accel: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float, float]:
+        """``(S, ueq, g_S)`` at state ``x`` for the model ``p`` (eq. 4-8), the compiled laws' own
+        :func:`nnsmc.kernels.equivalent_control`; ``accel`` adds known accelerations to eq. 2."""
+        from . import kernels
+        from .model import PlantConstants
+
+        y, v, th, w = (float(q) for q in x)
+        return kernels.equivalent_control(self.c1, self.c2, self.alpha1, self.alpha2, float(yd),
+                                          *PlantConstants.of(p).row(), y, v, th, w, math.sin(th), math.cos(th),
+                                          float(accel[0]), float(accel[1]))
 
 
 def gain_sign_change_angles(surface: Surface, p: CartPoleParams) -> list[float]:

@@ -14,18 +14,19 @@ eq. 29 with the sign that makes eq. 31 cancel (docs/paper.md §3: the printed on
 ``adapt_sign = "printed"`` flips all three (eq. 29 as printed).  The laws are
 integrated with explicit Euler at the control period; widths are kept above
 ``sigma_min`` (a projection the paper does not state; without it a width can
-cross zero and the basis becomes undefined).
+cross zero and the basis becomes undefined).  The law is :func:`nnsmc.kernels.iansmc`,
+the one the batched sweep runs.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels
 from ..model import State
 from ..params import Param
 from .limits import U_MAX_PARAM
-from .rbf import basis_scalar
-from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, HierarchicalSMC, switching
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, HierarchicalSMC
 
 
 class IANSMC(HierarchicalSMC):
@@ -55,40 +56,25 @@ class IANSMC(HierarchicalSMC):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         p = self.p
-        self.switch = p["switch"]
         self.eta1, self.eta2, self.eta3 = float(p["eta1"]), float(p["eta2"]), float(p["eta3"])
         self.sign = 1.0 if p["adapt_sign"] == "proof" else -1.0
         self.sigma_min = float(p["sigma_min"])
         self.reset()
 
     def reset(self) -> None:
+        """The network's initial weights, centres and widths, each (1, k): one trial of the compiled law."""
+        self.limit.reset()
         k = int(self.p["rbf_nodes"])
         span = float(self.p["rbf_span"])
-        self.W = np.full(k, float(self.p["rbf_w0"]))
-        self.m = np.linspace(-span, span, k) if k > 1 else np.zeros(1)
-        self.sigma = np.full(k, float(self.p["rbf_width"]))
-
-    def network(self, s: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """``Psi_bar(S)`` and the activations and gradients at the current parameters."""
-        phi, dm, ds = basis_scalar(s, self.m, self.sigma)
-        return float(self.W @ phi), phi, dm, ds
-
-    def adapt(self, s: float, phi: np.ndarray, dm: np.ndarray, ds: np.ndarray) -> None:
-        """One explicit-Euler step of eq. 29 (corrected sign unless ``adapt_sign = printed``)."""
-        g = self.sign * self.dt * s
-        w_old = self.W
-        self.W = w_old + g * self.eta1 * phi
-        if self.eta2:
-            self.m = self.m + g * self.eta2 * w_old * dm
-        if self.eta3:
-            self.sigma = np.maximum(self.sigma + g * self.eta3 * w_old * ds, self.sigma_min)
+        self.W = np.full((1, k), float(self.p["rbf_w0"]))
+        self.m = (np.linspace(-span, span, k) if k > 1 else np.zeros(1))[None, :].copy()
+        self.sigma = np.full((1, k), float(self.p["rbf_width"]))
 
     def __call__(self, t: float, x: State) -> float:
-        s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
-        psi_bar, phi, dm, ds = self.network(s)
-        usw = -self.eta * switching(self.switch, s, self.phi) / gs
-        u = ueq - psi_bar / gs + usw
-        self.signals = (s, ueq, usw, psi_bar, float(np.sqrt(self.W @ self.W)),
-                        float(self.m.mean()), float(self.sigma.mean()))
-        self.adapt(s, phi, dm, ds)
-        return self.limit(u)
+        o = self.one
+        o.load(x)
+        kernels.iansmc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.eta, self.phi, self.use_sign,
+                       self.u_max, self.eta1, self.eta2, self.eta3, self.sign * self.dt, self.sigma_min,
+                       self.W, self.m, self.sigma, o.out, o.sig)
+        self.signals = o.signals()
+        return self.limit.note(float(o.out[0]))

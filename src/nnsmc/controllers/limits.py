@@ -8,6 +8,8 @@ integrator uses this for anti-windup), and counts how often it clipped.
 
 from __future__ import annotations
 
+import math
+
 from ..params import Param
 
 U_MAX_PARAM = Param(None, "chosen", "force limit [N]: the law's output is clipped to [-u_max, u_max] and clipped "
@@ -42,6 +44,18 @@ class ForceLimit:
             return u
         self.clipped += 1
         return lim if u > lim else -lim
+
+    @property
+    def bound(self) -> float:
+        """The limit as the compiled laws take it: ``inf`` for none (the clip then changes nothing)."""
+        return math.inf if self.u_max is None else self.u_max
+
+    def note(self, u: float) -> float:
+        """Count a force the compiled law has already clipped; returns it."""
+        self.steps += 1
+        if self.u_max is not None and abs(u) == self.u_max:
+            self.clipped += 1
+        return u
 
     @property
     def fraction(self) -> float:

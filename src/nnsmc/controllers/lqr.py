@@ -48,10 +48,12 @@ import math
 
 import numpy as np
 
+from .. import kernels
 from ..model import CartPoleParams, State, linearise
 from ..params import Param
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
+from .one_trial import OneTrial
 from .smc import equivalent_length
 
 # Bryson references (docs/baselines.md): cart error, velocity, tilt.
@@ -137,13 +139,16 @@ class LQR(Controller):
         K, P = lqr_gain(self.nominal, self.q, self.r)
         self.K = K
         self.P = P
-        self.gain = tuple(float(v) for v in K)  # Python floats: the law runs every step
+        self.gain = np.asarray(K, dtype=float).reshape(4)
         self.e_max = math.inf if p["e_max"] is None else float(p["e_max"])
         self.limit = ForceLimit(p["u_max"])
+        self.u_max = self.limit.bound
+        self.q_arr = np.array(self.q, dtype=float)
+        self.one = OneTrial(len(self.signal_names))
         self.reset()
 
     def reset(self) -> None:
-        self.cost = 0.0
+        self.cost = np.zeros(1)  # the running cost, one trial of the compiled law's state
         self.limit.reset()
 
     def closed_loop(self) -> np.ndarray:
@@ -152,15 +157,9 @@ class LQR(Controller):
         return np.array(A) - np.outer(B, self.K)
 
     def __call__(self, t: float, x: State) -> float:
-        k = self.gain
-        e0 = x[0] - self.yd
-        e1, e2, e3 = x[1], x[2], x[3]
-        lim = self.e_max
-        ec = lim if e0 > lim else -lim if e0 < -lim else e0
-        u_raw = -(k[0] * ec + k[1] * e1 + k[2] * e2 + k[3] * e3)
-        u = self.limit(u_raw)
-        q = self.q
-        self.cost += 0.5 * self.dt * (q[0] * e0 * e0 + q[1] * e1 * e1 + q[2] * e2 * e2 + q[3] * e3 * e3
-                                      + self.r * u * u)
-        self.signals = (self.cost, u_raw)
-        return u
+        o = self.one
+        o.load(x)
+        kernels.lqr(self.gain, self.yd, self.e_max, o.y, o.v, o.th, o.w, self.u_max, self.q_arr, self.r, self.dt,
+                    self.cost, o.out, o.sig)
+        self.signals = o.signals()
+        return self.limit.note(float(o.out[0]))

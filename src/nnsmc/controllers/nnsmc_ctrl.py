@@ -28,11 +28,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import State
+from .. import kernels
+from ..model import PlantConstants, State
 from ..params import Param
 from .base import Controller
-from .rbf import basis, grid_centres
-from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, default_gain_at_upright, switching
+from .one_trial import OneTrial
+from .rbf import grid_centres
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, default_gain_at_upright
 from ..surface import Surface
 
 
@@ -66,8 +68,15 @@ class NNSMC(Controller):
         self.switch = p["switch"]
         self.gamma = float(p["gamma"])
         self.scale = 1.0 / np.array([p["rbf_span_ydot"], p["rbf_span_theta"], p["rbf_span_thetadot"]], dtype=float)
-        self.centres = grid_centres((1.0, 1.0, 1.0), int(p["rbf_per_dim"]))
+        self.centres = np.ascontiguousarray(grid_centres((1.0, 1.0, 1.0), int(p["rbf_per_dim"])))
         self.widths = np.full(len(self.centres), float(p["rbf_width"]))
+        # the compiled law's constants (nnsmc.kernels.nnsmc), shared with the batched sweep
+        surf = self.surf
+        self.sc = np.array([surf.c1, surf.c2, surf.alpha1, surf.alpha2, self.yd], dtype=float)
+        self.pc = np.array(PlantConstants.of(self.nominal).row(), dtype=float)
+        self.use_sign = self.switch == "sign"
+        self.w2 = self.widths ** 2
+        self.one = OneTrial(len(self.signal_names))
         self.reset()
 
     def surface(self) -> dict[str, float]:
@@ -75,25 +84,19 @@ class NNSMC(Controller):
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def reset(self) -> None:
-        self.W = np.zeros(len(self.centres))
-        self._prev: tuple[float, float, float, np.ndarray] | None = None  # (S, u, g_S, phi) of the last step
-
-    def features(self, x: State) -> np.ndarray:
-        return basis(np.array((x[1], x[2], x[3])) * self.scale, self.centres, self.widths)
+        """No weights, no previous step; each array is one trial of the compiled law's state."""
+        k = len(self.centres)
+        self.W = np.zeros((1, k))
+        self.started = False  # the first call has no previous step to learn from
+        self.prev_s, self.prev_u, self.prev_gs, self.prev_pp = (np.zeros(1) for _ in range(4))
+        self.prev_phi = np.zeros((1, k))
 
     def __call__(self, t: float, x: State) -> float:
-        s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
-        phi = self.features(x)
-        ueq_nn = float(self.W @ phi)
-        sgn = 1.0 if gs > 0 else -1.0
-        usw = -self.K * switching(self.switch, s, self.phi) * sgn
-        if self._prev is not None:
-            s0, u0, gs0, phi0 = self._prev
-            target = u0 - (s - s0) / (self.dt * gs0)
-            err = target - float(self.W @ phi0)
-            self.W = self.W + (self.gamma * err / (float(phi0 @ phi0) + 1e-9)) * phi0
-            ueq_nn = float(self.W @ phi)
-        u = ueq_nn + usw
-        self._prev = (s, u, gs, phi)
-        self.signals = (s, ueq, ueq_nn, usw, float(np.sqrt(self.W @ self.W)))
-        return u
+        o = self.one
+        o.load(x)
+        kernels.nnsmc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.K, self.phi, self.use_sign, self.dt,
+                      self.gamma, self.scale, self.centres, self.w2, self.started,
+                      self.W, self.prev_s, self.prev_u, self.prev_gs, self.prev_phi, self.prev_pp, o.out, o.sig)
+        self.started = True
+        self.signals = o.signals()
+        return float(o.out[0])

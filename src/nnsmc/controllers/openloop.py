@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import math
-
+from .. import kernels
 from ..model import State
 from ..params import Param
 from .base import Controller
@@ -37,4 +36,4 @@ class Sine(Controller):
         self.omega = float(self.p["omega"])
 
     def __call__(self, t: float, x: State) -> float:
-        return self.amplitude * math.sin(self.omega * t)
+        return kernels.sine_force(self.amplitude, self.omega, t)

@@ -9,24 +9,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..model import CartPoleParams, State
+import numpy as np
+
+from .. import kernels
+from ..model import CartPoleParams, PlantConstants, State
 from ..params import Param
 from ..surface import Surface
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
-
-
-def sat(v: float) -> float:
-    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
-
-
-def sign(v: float) -> float:
-    return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
-
-
-def switching(kind: str, s: float, phi: float) -> float:
-    """``sign(S)`` or ``sat(S / phi)``."""
-    return sign(s) if kind == "sign" else sat(s / phi)
+from .one_trial import OneTrial
 
 
 # --- designs -------------------------------------------------------------------
@@ -106,17 +97,27 @@ class HierarchicalSMC(Controller):
         self.surf = Surface.from_params(p)
         self.eta = float(p["eta"])
         self.phi = float(p["phi"])
+        self.switch = p.get("switch", type(self).switch)
         self.limit = ForceLimit(p.get("u_max"))  # counts clipped steps (dm_control's ±10 N)
+        # the compiled law's constants (nnsmc.kernels), shared with the batched sweep
+        surf = self.surf
+        self.sc = np.array([surf.c1, surf.c2, surf.alpha1, surf.alpha2, self.yd], dtype=float)
+        self.pc = np.array(PlantConstants.of(self.nominal).row(), dtype=float)
+        self.use_sign = self.switch == "sign"
+        self.u_max = self.limit.bound
+        self.one = OneTrial(len(self.signal_names))
 
     def surface(self) -> dict[str, float]:
         s = self.surf
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def __call__(self, t: float, x: State) -> float:
-        s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
-        usw = -self.eta * switching(self.switch, s, self.phi) / gs
-        self.signals = (s, ueq, usw)
-        return self.limit(ueq + usw)
+        o = self.one
+        o.load(x)
+        kernels.smc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.eta, self.phi, self.use_sign,
+                    self.u_max, o.out, o.sig)
+        self.signals = o.signals()
+        return self.limit.note(float(o.out[0]))
 
 
 class SaturatedSMC(HierarchicalSMC):

@@ -37,12 +37,16 @@ from __future__ import annotations
 
 import math
 
-from ..model import State
+import numpy as np
+
+from .. import kernels
+from ..model import PlantConstants, State
 from ..params import Param
+from ..surface import Surface
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
-from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, sign
-from ..surface import Surface
+from .one_trial import OneTrial
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS
 
 STSMC_C = 1.0  # bound on |d rho/dt| [units of S per s²], docs/baselines.md
 
@@ -75,10 +79,15 @@ class SuperTwistingSMC(Controller):
         self.k1 = 1.5 * math.sqrt(C) if p["k1"] is None else float(p["k1"])
         self.k2 = 1.1 * C if p["k2"] is None else float(p["k2"])
         self.limit = ForceLimit(p["u_max"])
+        surf = self.surf
+        self.sc = np.array([surf.c1, surf.c2, surf.alpha1, surf.alpha2, self.yd], dtype=float)
+        self.pc = np.array(PlantConstants.of(self.nominal).row(), dtype=float)
+        self.u_max = self.limit.bound
+        self.one = OneTrial(len(self.signal_names))
         self.reset()
 
     def reset(self) -> None:
-        self.w = 0.0
+        self.wint = np.zeros(1)  # the integrator w, one trial of the compiled law's state
         self.limit.reset()
 
     def surface(self) -> dict[str, float]:
@@ -86,13 +95,9 @@ class SuperTwistingSMC(Controller):
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def __call__(self, t: float, x: State) -> float:
-        s, ueq, gs = self.surf.equivalent(self.nominal, x, self.yd)
-        sg = sign(s)
-        w = self.w
-        v = -self.k1 * math.sqrt(abs(s)) * sg + w
-        u_raw = ueq + v / gs
-        u = self.limit(u_raw)
-        self.signals = (s, ueq, w, u_raw)
-        if u == u_raw:  # anti-windup: integrate only while the output is not clipped
-            self.w = w - self.k2 * sg * self.dt
-        return u
+        o = self.one
+        o.load(x)
+        kernels.stsmc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.k1, self.k2, self.dt, self.u_max,
+                      self.wint, o.out, o.sig)
+        self.signals = o.signals()
+        return self.limit.note(float(o.out[0]))

@@ -10,7 +10,7 @@ writes the generalised force
 
 of the stage (``mj_mulM``; a push as its own generalised force, as
 :meth:`nnsmc.scenarios.Scenario.push` defines it), which MuJoCo then adds to
-the stage's accelerations.  The terms are :func:`nnsmc.sweep.kernels.scenario_accel`,
+the stage's accelerations.  The terms are :func:`nnsmc.kernels.scenario_accel`,
 the same compiled function the batched analytic plant calls.
 
 Every path that steps the twin uses it: ``nnsmc run --plant mujoco``
@@ -105,8 +105,8 @@ def _compile() -> Any:
     from numba.core import cgutils
     from numba.extending import intrinsic
 
-    from ..sweep.kernels import native_call4, scenario_accel
-    from ..sweep.mujoco_step import mujoco_library
+    from ..kernels import native_call4, scenario_accel
+    from .mujoco_native import mujoco_library
 
     lib = mujoco_library()
 
@@ -209,7 +209,7 @@ def _compile() -> Any:
 
 
 def _global() -> ctypes.c_void_p:
-    from ..sweep.mujoco_step import mujoco_library
+    from .mujoco_native import mujoco_library
 
     return ctypes.c_void_p.in_dll(mujoco_library(), "mjcb_passive")
 

@@ -81,15 +81,10 @@ def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> 
     scen = cfg.scenario_obj()
     yd = cfg.run["yd"].value
     out = np.full(len(data), math.nan)
-    from ..model import terms
-
     for k, (t, y, yv, th, thv) in enumerate(data[:, :5].tolist()):
         if not math.isfinite(th):
             break
-        f1, f2, b1, b2 = terms(true_p, th, thv)
-        ay, ath = scen.accel(t, y, yv, th, thv)
-        a1, a2 = surf.alpha1, surf.alpha2
-        out[k] = -(a1 * (surf.c1 * yv + f1 + ay) + a2 * (surf.c2 * thv + f2 + ath)) / (a1 * b1 + a2 * b2)
+        out[k] = surf.equivalent(true_p, (y, yv, th, thv), yd, scen.accel(t, y, yv, th, thv))[1]
     return out
 
 

@@ -1,6 +1,6 @@
 """Eq. 2-3 and eq. 14 batched across trials: per-trial constants and one compiled RK4 step.
 
-:class:`BatchAnalyticPlant` steps every trial with :func:`nnsmc.sweep.kernels.rk4_step`,
+:class:`BatchAnalyticPlant` steps every trial with :func:`nnsmc.kernels.rk4_step`,
 which repeats the arithmetic of :func:`nnsmc.model.terms` and
 :func:`nnsmc.model.rk4_step` operation by operation (same association order,
 products of parameters precomputed only as the left-most factors that the
@@ -19,40 +19,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model import CartPoleParams
+from ..model import CartPoleParams, PlantConstants
 from ..scenarios import Scenario
-from . import kernels
+from .. import kernels
 
 Arr = np.ndarray
-
-
-class PlantConstants:
-    """The products of parameters that :func:`terms` needs, for scalars or per-trial arrays.
-
-    Parameters
-    ----------
-    M, m, lc, J, g : float or ndarray
-        Cart mass, pendulum mass, hinge to centre of mass, inertia about the
-        centre of mass, gravity.
-    """
-
-    __slots__ = ("M", "m", "lc", "J", "g", "ml", "inertia", "Mm_inertia", "mlmlg", "Mmmlg")
-
-    def __init__(self, M: Any, m: Any, lc: Any, J: Any, g: Any) -> None:
-        self.M, self.m, self.lc, self.J, self.g = M, m, lc, J, g
-        self.ml = m * lc
-        self.inertia = J + self.ml * lc
-        self.Mm_inertia = (M + m) * self.inertia  # (p.M + p.m) * inertia
-        self.mlmlg = self.ml * self.ml * g  # ml * ml * p.g (then * s * c)
-        self.Mmmlg = (M + m) * self.ml * g  # (p.M + p.m) * ml * p.g (then * s)
-
-    @classmethod
-    def of(cls, params: Sequence[CartPoleParams] | CartPoleParams) -> "PlantConstants":
-        """Constants of one plant (Python floats) or of one plant per trial (arrays)."""
-        if isinstance(params, CartPoleParams):
-            return cls(params.M, params.m, params.lc, params.J, params.g)
-        arr = lambda name: np.array([getattr(p, name) for p in params], dtype=float)  # noqa: E731
-        return cls(arr("M"), arr("m"), arr("lc"), arr("J"), arr("g"))
 
 
 class BatchScenario:

@@ -34,14 +34,16 @@ from ..metrics import METRIC_KEYS
 from ..runner import RunResult, make_controller, simulate
 from .batch_controllers import compiled_law_of, make_batch_controller
 from .batch_model import BatchAnalyticPlant, trig_of
-from .kernels import all_finite, state_ok
-from .kernels import RANGE_DONE, TIME_STUCK
-from .mujoco_step import GROUP_SIZE
+from ..kernels import all_finite, state_ok
+from ..kernels import RANGE_DONE, TIME_STUCK
 from .spec import SweepSpec, Trial, build_spec
 from .streaming import Accumulators, late_start_row
 
 Arr = np.ndarray
 TIMING_COLUMNS = ("chunk_wall_s", "worker")
+# trials per group of a MuJoCo chunk (run_trials): small enough that a group's models and
+# datas stay in one core's cache between its steps (chosen, measured: docs/sweeps.md §9)
+GROUP_SIZE = 16
 
 
 def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
@@ -210,9 +212,9 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
     ``nnsmc run``, so its row is what ``nnsmc run`` gives for that plant.
 
     With the MuJoCo plant the trials are split into groups of at most
-    :data:`~nnsmc.sweep.mujoco_step.GROUP_SIZE`, each with its own closed loop,
+    :data:`GROUP_SIZE`, each with its own closed loop,
     which runs whole stretches of steps in compiled code
-    (:func:`nnsmc.sweep.kernels.run_steps`); ``nthread`` Python threads take
+    (:func:`nnsmc.kernels.run_steps`); ``nthread`` Python threads take
     the groups from one queue (:func:`_drive_threads`) and never wait for each
     other, and the compiled code releases the GIL.  Small groups keep their models
     and data in the core's cache, and a core slowed by other load only takes fewer

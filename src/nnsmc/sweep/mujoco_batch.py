@@ -3,7 +3,7 @@
 Each trial's model is compiled by :func:`nnsmc.plants.mujoco_plant.build_model`
 from its true parameters, exactly as ``nnsmc run --plant mujoco`` compiles its
 one model.  MuJoCo's ``mj_step`` is called from compiled code
-(:mod:`nnsmc.sweep.mujoco_step`), which also runs whole stretches of the
+(:mod:`nnsmc.plants.mujoco_native`), which also runs whole stretches of the
 closed loop; :func:`nnsmc.sweep.engine.run_trials` splits a chunk into small
 groups, one plant each, that its threads share.
 
@@ -30,8 +30,8 @@ from ..model import CartPoleParams
 from ..scenarios import Scenario
 from ..plants.mujoco_disturbance import N_USERDATA, ensure_installed
 from ..plants.mujoco_disturbance import userdata as disturbance_userdata
-from .kernels import BAD_FORCE, TIME_STUCK, mujoco_prepare, run_steps, step_all, time_advanced
-from .mujoco_step import mujoco_functions, mujoco_library, warning_counts
+from ..kernels import BAD_FORCE, TIME_STUCK, mujoco_prepare, run_steps, step_all, time_advanced
+from ..plants.mujoco_native import mujoco_functions, mujoco_library, warning_counts
 
 Arr = np.ndarray
 
@@ -110,10 +110,10 @@ def release_memory() -> None:
 class BatchMujocoPlant:
     """The plant protocol of :mod:`nnsmc.sweep.engine`: one ``MjData`` per trial, stepped from compiled code.
 
-    Every trial has its own model and data; :func:`nnsmc.sweep.kernels.step_all`
+    Every trial has its own model and data; :func:`nnsmc.kernels.step_all`
     calls MuJoCo's ``mj_step`` on each (the trajectory is ``nnsmc run``'s, bit for bit: tested), and
     :meth:`fast_forward` runs whole steps of the engine's loop in compiled code
-    (:func:`nnsmc.sweep.kernels.run_steps`).
+    (:func:`nnsmc.kernels.run_steps`).
 
     Parameters
     ----------
@@ -154,7 +154,7 @@ class BatchMujocoPlant:
             raise ValueError(f"the batched MuJoCo plant needs the cart-pole twin (nq = nv = 2, nu = 1); "
                              f"got nq={m0.nq}, nv={m0.nv}, nu={m0.nu}, state size {nstate}")
         self.mp = np.array([m._address for m in self.models], dtype=np.int64)
-        # (an allocation failure is a MuJoCo error: its handler ends the process, mujoco_step)
+        # (an allocation failure is a MuJoCo error: its handler ends the process, plants.mujoco_native)
         self.dp = np.array([lib.mj_makeData(int(a)) for a in self.mp], dtype=np.int64)
         self._n_warning = int(mujoco.mjtWarning.mjNWARNING)
         # the disturbances: every trial's scenario in its data's userdata, one compiled callback
@@ -243,7 +243,7 @@ class BatchMujocoPlant:
         a trial may fail, or at ``k_last``.  Returns ``(k_next, how, u_pending)``:
         steps ``k .. k_next - 1`` are complete (metrics rows confirmed, ``u`` updated in
         place); ``u_pending`` is the law's output at ``k_next`` when it was not finite
-        (``how`` is :data:`~nnsmc.sweep.kernels.BAD_FORCE`; the law's state has
+        (``how`` is :data:`~nnsmc.kernels.BAD_FORCE`; the law's state has
         advanced, so the loop must use it rather than call the law again).
         """
         fast = ctrl.fast()

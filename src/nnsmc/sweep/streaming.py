@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..metrics import METRIC_KEYS, SETTLING_BAND
-from .kernels import confirm
+from ..kernels import confirm
 
 Arr = np.ndarray
 

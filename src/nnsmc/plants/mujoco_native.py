@@ -1,17 +1,17 @@
-"""MuJoCo's own C step called from compiled code: the closed loop of a MuJoCo group without Python.
+"""MuJoCo's own C functions called from compiled code: the library, its addresses, warning counters.
 
 The batched MuJoCo plant (:mod:`nnsmc.sweep.mujoco_batch`) keeps one ``mjData``
 per trial (made by ``mj_makeData``: no Python wrapper, which cost ~0.8 ms a
 trial to build) and steps it by calling ``mj_step`` of the very ``libmujoco``
 the ``mujoco`` package loaded, through its address.  Two pieces:
 
-* :func:`~nnsmc.sweep.kernels.step_all` writes every active trial's force (and held disturbance)
+* :func:`~nnsmc.kernels.step_all` writes every active trial's force (and held disturbance)
   with ``mj_setState``, calls ``mj_step`` and reads the new state back with
   ``mj_getState``; the data are never reset or restored between steps, so the
   trajectory is ``nnsmc run``'s, bit for bit (the tests compare them);
-* :func:`~nnsmc.sweep.kernels.run_steps` runs whole steps of the engine's loop
+* :func:`~nnsmc.kernels.run_steps` runs whole steps of the engine's loop
   (:func:`nnsmc.sweep.engine._closed_loop`) for one group of trials: state
-  checks, the control law (:func:`~nnsmc.sweep.kernels.law`), the streaming metrics, the
+  checks, the control law (:func:`~nnsmc.kernels.law`), the streaming metrics, the
   disturbances and the step, until the loop needs Python (a trial may fail, a
   warning count is due, or the run ends) and returns where it stopped.
 
@@ -24,9 +24,9 @@ Without Python between the steps a group can be small (:data:`GROUP_SIZE`
 trials), stays in cache, and the groups share the threads from one queue, so a
 core slowed by other load no longer holds the others up (docs/sweeps.md §9).
 
-The compiled pieces (:func:`~nnsmc.sweep.kernels.step_all`,
-:func:`~nnsmc.sweep.kernels.law`, :func:`~nnsmc.sweep.kernels.run_steps`) live
-in :mod:`nnsmc.sweep.kernels` with the laws they call: numba decides whether a
+The compiled pieces (:func:`~nnsmc.kernels.step_all`,
+:func:`~nnsmc.kernels.law`, :func:`~nnsmc.kernels.run_steps`) live
+in :mod:`nnsmc.kernels` with the laws they call: numba decides whether a
 cached function is stale from its own file only, so a law edited in another
 file would leave a stale compiled loop behind.  Pointers are passed as 64-bit
 integers and called through LLVM ``inttoptr``, so the compiled code holds no
@@ -45,11 +45,6 @@ import threading
 from pathlib import Path
 
 import numpy as np
-
-# trials per group of a MuJoCo chunk (engine.run_trials): small enough that a group's
-# models and datas stay in one core's cache between its steps (chosen, measured: docs/sweeps.md §9)
-GROUP_SIZE = 16
-
 
 _LIB: ctypes.CDLL | None = None
 _FNS: np.ndarray | None = None
@@ -92,7 +87,7 @@ def mujoco_library() -> ctypes.CDLL:
 
 
 def mujoco_functions() -> np.ndarray:
-    """Addresses of ``mj_step``, ``mj_setState``, ``mj_getState`` (for :func:`~nnsmc.sweep.kernels.step_all`, :func:`~nnsmc.sweep.kernels.run_steps`)."""
+    """Addresses of ``mj_step``, ``mj_setState``, ``mj_getState`` (for :func:`~nnsmc.kernels.step_all`, :func:`~nnsmc.kernels.run_steps`)."""
     global _FNS
     lib = mujoco_library()
     with _LOCK:

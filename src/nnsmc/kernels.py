@@ -23,7 +23,7 @@ the clips propagate NaN, so a non-finite force is caught by the engine as
 before.
 
 The last section is the MuJoCo plant's compiled loop (:func:`step_all`,
-:func:`law`, :func:`run_steps`; :mod:`nnsmc.sweep.mujoco_step` says why): it
+:func:`law`, :func:`run_steps`; :mod:`nnsmc.plants.mujoco_native` says why): it
 is here, next to the laws it calls, because numba checks a cached function's
 own file only when it decides whether the cache is stale.
 """
@@ -89,13 +89,19 @@ def _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, s, c, w):
 
 
 @njit(**_JIT)
-def _surface(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg, y, v, th, w, sn, cs):
-    """``(S, ueq, g_S)`` of :meth:`nnsmc.surface.Surface.equivalent` for the nominal plant
-    (``sn``, ``cs``: sin and cos of ``th``)."""
+def equivalent_control(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg, y, v, th, w, sn, cs,
+                       ay=0.0, ath=0.0):
+    """``(S, ueq, g_S)`` of the hierarchical surface (eq. 4-8) on the plant ``ml .. mmmlg``.
+
+    ``S = a1 (c1 (y - yd) + v) + a2 (c2 th + w)``, ``g_S = a1 b1 + a2 b2`` and
+    ``ueq = -(a1 (c1 v + f1 + ay) + a2 (c2 w + f2 + ath)) / g_S`` (``sn``, ``cs``: sin and
+    cos of ``th``; ``ay``, ``ath``: accelerations added to eq. 2, zero for a controller,
+    which knows none).  The one definition of eq. 8: the laws and :meth:`nnsmc.surface.Surface.equivalent`.
+    """
     f1, f2, b1, q = _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, sn, cs, w)
     s = a1 * (c1 * (y - yd) + v) + a2 * (c2 * th + w)
     gs = a1 * b1 - a2 * q  # a1 b1 + a2 b2, bit for bit
-    ueq = -(a1 * (c1 * v + f1) + a2 * (c2 * w + f2)) / gs
+    ueq = -(a1 * (c1 * v + f1 + ay) + a2 * (c2 * w + f2 + ath)) / gs
     return s, ueq, gs
 
 
@@ -209,61 +215,101 @@ def mujoco_prepare(ids, every, ctrl, when, u, t, timed):
 
 
 # --- controllers ----------------------------------------------------------------------
+# Each law is written once, here: the batched sweep calls it for every trial, and the scalar
+# controller of nnsmc run (nnsmc.controllers) is a view that calls it for a batch of one.
+# ``sig`` (N, n_signals) receives the controller's signals (its trajectory.csv columns) when it
+# has rows; a sweep passes an empty one.
+
 @njit(**_JIT)
-def smc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, out):
-    """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none).
+def sine_force(amplitude, omega, t):
+    """``u = amplitude sin(omega t)``: the open-loop validation input."""
+    return amplitude * math.sin(omega * t)
+
+
+@njit(**_JIT)
+def rbf_scalar(s, m, sigma, phi, dm, ds):
+    """Activations and gradients of a scalar-input RBF network (eq. 15, 24-25), into ``phi, dm, ds``.
+
+    ``phi_j = exp(-(s - m_j)^2 / sigma_j^2)``, ``d phi_j / d m_j = phi_j 2 (s - m_j) / sigma_j^2``,
+    ``d phi_j / d sigma_j = phi_j 2 (s - m_j)^2 / sigma_j^3``.
+    """
+    for j in range(m.shape[0]):
+        diff = s - m[j]
+        sg = sigma[j]
+        w2 = sg * sg
+        p = math.exp(-diff * diff / w2)
+        phi[j] = p
+        dm[j] = p * 2.0 * diff / w2
+        ds[j] = p * 2.0 * diff * diff / (w2 * sg)
+
+
+@njit(**_JIT)
+def smc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, out, sig):
+    """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none); signals ``S, ueq, usw``.
 
     ``sc = (c1, c2, alpha1, alpha2, yd)``, ``pc`` the nominal plant's 5 constants, ``S`` and
     ``C`` sin and cos of ``th`` (:func:`sincos`; the analytic plant's first RK4 stage reuses them).
     """
     for i in range(y.shape[0]):
-        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                               y[i], v[i], th[i], w[i], S[i], C[i])
         sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
-        out[i] = _clip(ueq + neg_eta * sw / gs, -u_max, u_max)
+        usw = neg_eta * sw / gs
+        out[i] = _clip(ueq + usw, -u_max, u_max)
+        if sig.shape[0]:
+            sig[i, 0], sig[i, 1], sig[i, 2] = s, ueq, usw
 
 
 @njit(**_JIT)
 def iansmc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
-           W, m, sigma, out):
-    """eq. 18-22 with the explicit-Euler adaptation of eq. 29; ``W``, ``m``, ``sigma`` (N, k) in place."""
+           W, m, sigma, out, sig):
+    """eq. 18-22 with the explicit-Euler adaptation of eq. 29; ``W``, ``m``, ``sigma`` (N, k) in place.
+
+    Signals ``S, ueq, usw, psi_bar`` and the network before its update: ``|W|``, mean ``m``, mean ``sigma``.
+    """
     k = W.shape[1]
-    phi_now = np.empty(k)
+    phi_now, dm, ds = np.empty(k), np.empty(k), np.empty(k)
     for i in range(y.shape[0]):
-        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                               y[i], v[i], th[i], w[i], S[i], C[i])
-        psi = 0.0
-        for j in range(k):
-            diff = s - m[i, j]
-            p = math.exp(-diff * diff / (sigma[i, j] * sigma[i, j]))
-            phi_now[j] = p
-            psi = W[i, j] * p if j == 0 else psi + W[i, j] * p
+        rbf_scalar(s, m[i], sigma[i], phi_now, dm, ds)
+        psi = W[i, 0] * phi_now[0]
+        for j in range(1, k):
+            psi = psi + W[i, j] * phi_now[j]
         sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
-        u = ueq - psi / gs + neg_eta * sw / gs
+        usw = neg_eta * sw / gs
+        u = ueq - psi / gs + usw
+        if sig.shape[0]:
+            ww, ms, ss = 0.0, 0.0, 0.0
+            for j in range(k):
+                ww = ww + W[i, j] * W[i, j]
+                ms = ms + m[i, j]
+                ss = ss + sigma[i, j]
+            sig[i, 0], sig[i, 1], sig[i, 2], sig[i, 3] = s, ueq, usw, psi
+            sig[i, 4], sig[i, 5], sig[i, 6] = math.sqrt(ww), ms / k, ss / k
         g = sign_dt * s
-        for j in range(k):  # every update from the old W, m, sigma (as the scalar law)
-            diff = s - m[i, j]
-            sg = sigma[i, j]
-            w2 = sg * sg
-            p = phi_now[j]
+        for j in range(k):  # every update from the old W, m, sigma
             wold = W[i, j]
-            W[i, j] = wold + g * eta1 * p
+            W[i, j] = wold + g * eta1 * phi_now[j]
             if eta2 != 0.0:
-                m[i, j] = m[i, j] + g * eta2 * wold * (p * 2.0 * diff / w2)
+                m[i, j] = m[i, j] + g * eta2 * wold * dm[j]
             if eta3 != 0.0:
-                sigma[i, j] = _max(sg + g * eta3 * wold * (p * 2.0 * diff * diff / (w2 * sg)), sigma_min)
+                sigma[i, j] = _max(sigma[i, j] + g * eta3 * wold * ds[j], sigma_min)
         out[i] = _clip(u, -u_max, u_max)
 
 
 @njit(**_JIT)
 def nnsmc(sc, pc, y, v, th, w, S, C, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
-          W, prev_s, prev_u, prev_gs, prev_phi, prev_pp, out):
+          W, prev_s, prev_u, prev_gs, prev_phi, prev_pp, out, sig):
     """eq. 32-36 with the NLMS rule of docs/design.md §6; ``W``, ``prev_phi`` (N, k) and the
-    previous step's ``S``, ``u``, ``g_S``, ``phi·phi`` (N,) in place."""
+    previous step's ``S``, ``u``, ``g_S``, ``phi·phi`` (N,) in place.
+
+    Signals ``S, ueq`` (the nominal model's), ``ueq_nn`` (the network after its update), ``usw``, ``|W|``.
+    """
     k = W.shape[1]
     phi_now = np.empty(k)
     for i in range(y.shape[0]):
-        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                               y[i], v[i], th[i], w[i], S[i], C[i])
         z0, z1, z2 = v[i] * scale[0], th[i] * scale[1], w[i] * scale[2]
         for j in range(k):
@@ -291,24 +337,36 @@ def nnsmc(sc, pc, y, v, th, w, S, C, neg_K, phi, use_sign, dt, gamma, scale, cen
         prev_s[i], prev_u[i], prev_gs[i], prev_pp[i] = s, u, gs, pp
         for j in range(k):
             prev_phi[i, j] = phi_now[j]
+        if sig.shape[0]:
+            ww = 0.0
+            for j in range(k):
+                ww = ww + W[i, j] * W[i, j]
+            sig[i, 0], sig[i, 1], sig[i, 2], sig[i, 3], sig[i, 4] = s, ueq, acc, usw, math.sqrt(ww)
         out[i] = u
 
 
 @njit(**_JIT)
-def lqr(K, yd, e_max, y, v, th, w, u_max, out):
-    """``u = -K e`` with the position error clipped to ``e_max`` (inf: none)."""
+def lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, out, sig):
+    """``u = -K e`` with the position error clipped to ``e_max`` (inf: none); the running cost
+    ``cost += dt/2 (e' Q e + r u^2)`` (N,) in place; signals ``cost, u_raw``."""
     for i in range(y.shape[0]):
         e0 = y[i] - yd
         ec = _clip(e0, -e_max, e_max)
-        out[i] = _clip(-(K[0] * ec + K[1] * v[i] + K[2] * th[i] + K[3] * w[i]), -u_max, u_max)
+        e1, e2, e3 = v[i], th[i], w[i]
+        u_raw = -(K[0] * ec + K[1] * e1 + K[2] * e2 + K[3] * e3)
+        u = _clip(u_raw, -u_max, u_max)
+        cost[i] = cost[i] + 0.5 * dt * (q[0] * e0 * e0 + q[1] * e1 * e1 + q[2] * e2 * e2 + q[3] * e3 * e3 + r * u * u)
+        if sig.shape[0]:
+            sig[i, 0], sig[i, 1] = cost[i], u_raw
+        out[i] = u
 
 
 @njit(**_JIT)
-def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out):
+def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out, sig):
     """Super-twisting on the hierarchical surface; the integrator ``wint`` (N,) in place
-    (held while the force is limited)."""
+    (held while the force is limited); signals ``S, ueq, w, u_raw``."""
     for i in range(y.shape[0]):
-        s, ueq, gs = _surface(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                               y[i], v[i], th[i], w[i], S[i], C[i])
         sg = _sign(s)
         wi = wint[i]
@@ -316,6 +374,8 @@ def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out):
         u = _clip(u_raw, -u_max, u_max)
         if u == u_raw:
             wint[i] = wi - k2 * sg * dt
+        if sig.shape[0]:
+            sig[i, 0], sig[i, 1], sig[i, 2], sig[i, 3] = s, ueq, wi, u_raw
         out[i] = u
 
 
@@ -364,7 +424,7 @@ def time_advanced(ids, every, time, last_time, bad):
     return ok
 
 
-# --- the MuJoCo plant's compiled loop (nnsmc.sweep.mujoco_step says why) ------------------
+# --- the MuJoCo plant's compiled loop (nnsmc.plants.mujoco_native says why) ------------------
 # how run_steps stopped (the engine's loop goes on from there)
 RANGE_DONE = 0  # reached k_end: nothing is pending
 STATE_CHECK = 1  # some trial may fail at step k (non-finite, theta or rail limit): Python runs step k
@@ -413,31 +473,31 @@ def step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out):
 
 
 @njit(**_JIT)
-def law(kind, P, sc, pc, V1, V2, M2, A, B, t, y, v, th, w, S, C, out):
-    """The force of every active trial under the batched controller ``kind`` (its ``fast()`` arguments).
+def law(kind, P, sc, pc, V1, V2, M2, A, B, t, y, v, th, w, S, C, out, sig):
+    """The force of every active trial under the law ``kind`` (its batched controller's ``fast()`` arguments).
 
-    The same kernels as the controllers' ``__call__`` (:mod:`nnsmc.sweep.batch_controllers`),
-    with the same arguments, so the forces and the adaptive states are the same bits.
+    The same kernels, with the same arguments, as the controllers' ``__call__``, so the forces
+    and the adaptive states are the same bits.
     """
     if kind == LAW_NONE:
         for i in range(out.shape[0]):
             out[i] = 0.0
     elif kind == LAW_SINE:
-        f = P[0] * math.sin(P[1] * t)
+        f = sine_force(P[0], P[1], t)
         for i in range(out.shape[0]):
             out[i] = f
     elif kind == LAW_SMC:
-        smc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], out)
+        smc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], out, sig)
     elif kind == LAW_IANSMC:
         iansmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], P[5], P[6], P[7], P[8],
-               A[0], A[1], A[2], out)
+               A[0], A[1], A[2], out, sig)
     elif kind == LAW_NNSMC:
         nnsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2, P[5] != 0.0,
-              A[0], B[0], B[1], B[2], A[3], B[3], out)
+              A[0], B[0], B[1], B[2], A[3], B[3], out, sig)
     elif kind == LAW_LQR:
-        lqr(V1, P[0], P[1], y, v, th, w, P[2], out)
+        lqr(V1, P[0], P[1], y, v, th, w, P[2], V2, P[3], P[4], B[0], out, sig)
     else:  # LAW_STSMC
-        stsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2], P[3], B[4], out)
+        stsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2], P[3], B[4], out, sig)
 
 
 @njit(**_JIT)
@@ -457,6 +517,7 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, tim
     n = u.shape[0]
     y, v, th, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     S, C = np.empty(n), np.empty(n)
+    nosig = np.empty((0, 1))  # a sweep records no signals
     for k in range(k0, k_end):
         for j in range(n):
             r = j if every else ids[j]
@@ -466,7 +527,7 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, tim
             return k, STATE_CHECK
         sincos(th, S, C)
         if k % control_every == 0:
-            law(kind, P, sc, pc, V1, V2, M2, A, B, k * dt, y, v, th, w, S, C, unew)
+            law(kind, P, sc, pc, V1, V2, M2, A, B, k * dt, y, v, th, w, S, C, unew, nosig)
             if not all_finite(unew):
                 return k, BAD_FORCE
             for j in range(n):
