@@ -17,8 +17,9 @@ conversion of the rows to an array and the metrics), divided by the number of
 steps.  Plants and controllers are built once, outside the timing.  The table
 reports the median µs/step over the rounds and the median and range over
 rounds of each case's ratio to the bare run just before it.
-The goal (issue): the runner and a simple controller add at most 25 % to
-MuJoCo's own step, i.e. ``none`` and ``sine`` at most 1.25 (paired ratio).
+The goals (issue 12, paired ratios): the MuJoCo plant with ``none`` at most
+1.10 and with ``smc-sat`` at most 1.20 times MuJoCo's own step, and the analytic
+plant with ``smc-sat`` at most 0.5 times it.
 
     python benchmarks/bench_step.py                 # print the table
     python benchmarks/bench_step.py --write         # and update BENCHMARKS.md
@@ -54,7 +55,7 @@ from nnsmc.scenarios import scenario
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS_MD = ROOT / "BENCHMARKS.md"
 START, END = "<!-- bench_step:start -->", "<!-- bench_step:end -->"
-GOAL = 1.25  # runner + simple controller <= 1.25 x bare mj_step
+GOALS = {"mujoco-none": 1.10, "mujoco-smc-sat": 1.20, "analytic-smc-sat": 0.50}  # issue 12, x bare mj_step
 DT = 0.001
 YD = 2.0
 
@@ -185,8 +186,8 @@ def environment() -> str:
 
 
 def section(body: str, ratios: dict[str, float], n_steps: int, reps: int, load: tuple[float, float]) -> str:
-    worst = max(ratios["mujoco-none"], ratios["mujoco-sine"])
-    verdict = "met" if worst <= GOAL else "missed"
+    verdicts = ", ".join(f"`{k}` × {ratios[k]:.3f} (goal ≤ {g:.2f}: {'met' if ratios[k] <= g else 'missed'})"
+                         for k, g in GOALS.items())
     today = _dt.datetime.now(_dt.timezone.utc).date().isoformat()
     return "\n".join([
         START,
@@ -207,8 +208,7 @@ def section(body: str, ratios: dict[str, float], n_steps: int, reps: int, load: 
         "",
         body,
         "",
-        f"Goal (runner + simple controller add at most {GOAL - 1:.0%} to MuJoCo's own RK4 step): **{verdict}** "
-        f"(`none` × {ratios['mujoco-none']:.3f}, `sine` × {ratios['mujoco-sine']:.3f}).",
+        f"Goals (issue 12, paired ratios to MuJoCo's own RK4 step): {verdicts}.",
         END,
     ])
 

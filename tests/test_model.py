@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from nnsmc.errors import InputError
-from nnsmc.model import (CartPoleParams, derivative, energy, euler_step, linearise, mass_matrix, rk4_step,
+from reference import rk4_step
+from nnsmc.model import (CartPoleParams, derivative, energy, euler_step, linearise, mass_matrix,
                          terms)
 from nnsmc.plants.analytic import AnalyticPlant
 from nnsmc.scenarios import PRESETS, Scenario, scenario

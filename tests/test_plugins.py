@@ -235,7 +235,7 @@ def _law_spec(plant: str, scenario: str = "matched"):
 def test_compiled_law_in_a_batched_sweep_equals_its_single_runs(plugin_dir):
     plugins.load(str(plugin_dir / "law_plugin.py"))
     from nnsmc.sweep.batch_controllers import BatchCompiledLaw, make_batch_controller
-    from nnsmc.sweep.batch_model import BatchAnalyticPlant
+    from nnsmc.plants.analytic import BatchAnalyticPlant
 
     spec = _law_spec("analytic")
     trials = [spec.trial(i) for i in range(spec.n)]

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from nnsmc.config import parse_sets, resolve
 from nnsmc.errors import InputError
-from nnsmc.model import CartPoleParams, derivative, energy, rk4_step
+from nnsmc.model import CartPoleParams, derivative, energy
+from reference import rk4_step
 from nnsmc.params import PLANT_PARAMS, Param, parse_vector
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)

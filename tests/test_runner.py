@@ -11,7 +11,8 @@ import pytest
 import nnsmc
 from nnsmc import metrics
 from nnsmc.metrics import METRIC_KEYS, SETTLING_BAND
-from nnsmc.model import CartPoleParams, rk4_step
+from nnsmc.model import CartPoleParams
+from reference import rk4_step
 from nnsmc.plants.analytic import AnalyticPlant
 from nnsmc.plants.mujoco_plant import MujocoPlant, build_model
 from nnsmc.runner import BASE_COLUMNS, simulate

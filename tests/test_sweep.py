@@ -26,7 +26,7 @@ from nnsmc import metrics
 from nnsmc.errors import InputError
 from nnsmc.metrics import METRIC_KEYS
 from nnsmc.sweep.batch_controllers import BATCHED, make_batch_controller
-from nnsmc.sweep.batch_model import BatchAnalyticPlant
+from nnsmc.plants.analytic import BatchAnalyticPlant
 from nnsmc.sweep.engine import run_trials
 from nnsmc.sweep.engine import single_trial
 from nnsmc.sweep.replay import max_relative_difference
@@ -459,7 +459,7 @@ def test_kernels_keep_numpy_semantics_for_bad_values():
 
     P = np.ones((2, kernels.N_PLANT_COLS))  # ml = inertia = (M+m) inertia = 1: det = 1 - cos^2 = 0 at theta = 0
     X = np.zeros((4, 2))
-    kernels.rk4_step(P, X, np.zeros(2), 0.0, 1e-3, True, True, True, True, np.zeros(2), np.ones(2))
+    kernels.rk4_step(P, X, np.zeros(2), 0.0, 1e-3, True, True, True, True, True, np.zeros(2), np.ones(2))
     assert not np.isfinite(X).any()
     assert math.isnan(kernels._sign(math.nan)) and kernels._sign(-0.0) == 0.0 and kernels._sign(-2.0) == -1.0
     assert math.isnan(kernels._clip(math.nan, -1.0, 1.0)) and kernels._clip(3.0, -1.0, 1.0) == 1.0

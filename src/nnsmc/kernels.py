@@ -40,8 +40,9 @@ from numba.extending import intrinsic
 _JIT = dict(cache=True, nogil=True, error_model="numpy")  # x / 0 gives inf or NaN, as numpy
 
 # columns of the analytic plant's per-trial parameter matrix (BatchAnalyticPlant.P)
-ML, INERTIA, MM_INERTIA, MLMLG, MMMLG, D1, D2_AMP, D2_OMEGA, D2_PHASE, FU1, FU2 = range(11)
-N_PLANT_COLS = 11
+(ML, INERTIA, MM_INERTIA, MLMLG, MMMLG, D1, D2_AMP, D2_OMEGA, D2_PHASE, FU1, FU2,
+ MT, PUSH_F, PUSH_T0, PUSH_T1, PUSH_BOB, LEVER) = range(17)
+N_PLANT_COLS = 17
 
 
 @njit(**_JIT)
@@ -72,14 +73,15 @@ def _max(a, b):
 
 
 @njit(**_JIT)
-def _terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w):
-    """``(f1, f2, b1, q = -b2)`` of eq. 2-3 (the arithmetic of :func:`nnsmc.model.terms`)."""
-    return _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, math.sin(th), math.cos(th), w)
+def terms(ml, inertia, mm_inertia, mlmlg, mmmlg, th, w):
+    """``(f1, f2, b1, q = -b2)`` of eq. 2-3 (docs/paper.md §2), the one definition
+    (:func:`nnsmc.model.terms` calls it), from the plant's products ``ml .. mmmlg``."""
+    return terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, math.sin(th), math.cos(th), w)
 
 
 @njit(**_JIT)
-def _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, s, c, w):
-    """:func:`_terms` with ``s = sin(theta)`` and ``c = cos(theta)`` given."""
+def terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, s, c, w):
+    """:func:`terms` with ``s = sin(theta)`` and ``c = cos(theta)`` given."""
     mlc = ml * c
     det = mm_inertia - mlc * mlc
     cent = ml * w * w * s
@@ -98,7 +100,7 @@ def equivalent_control(c1, c2, a1, a2, yd, ml, inertia, mm_inertia, mlmlg, mmmlg
     cos of ``th``; ``ay``, ``ath``: accelerations added to eq. 2, zero for a controller,
     which knows none).  The one definition of eq. 8: the laws and :meth:`nnsmc.surface.Surface.equivalent`.
     """
-    f1, f2, b1, q = _terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, sn, cs, w)
+    f1, f2, b1, q = terms_sc(ml, inertia, mm_inertia, mlmlg, mmmlg, sn, cs, w)
     s = a1 * (c1 * (y - yd) + v) + a2 * (c2 * th + w)
     gs = a1 * b1 - a2 * q  # a1 b1 + a2 b2, bit for bit
     ueq = -(a1 * (c1 * v + f1 + ay) + a2 * (c2 * w + f2 + ath)) / gs
@@ -135,41 +137,53 @@ def _accel(P, i, t, y, yv, th, use_fu1, use_d2, use_fu2):
 
 
 @njit(inline="always", **_JIT)
-def _stage(P, i, t, y, v, th, w, sn, cs, ui, active, use_fu1, use_d2, use_fu2):
-    """``(y_ddot, theta_ddot)`` of trial ``i`` at one RK4 stage (``sn``, ``cs``: sin and cos of ``th``)."""
-    f1, f2, b1, q = _terms_sc(P[i, ML], P[i, INERTIA], P[i, MM_INERTIA], P[i, MLMLG], P[i, MMMLG], sn, cs, w)
+def _stage(P, i, t, y, v, th, w, sn, cs, ui, active, use_fu1, use_d2, use_fu2, pushed):
+    """``(y_ddot, theta_ddot)`` of trial ``i`` at one RK4 stage (``sn``, ``cs``: sin and cos of ``th``).
+
+    A push ``Q = (F, F lever cos th)`` on the bob (``(F, 0)`` on the cart) during
+    ``[t0, t1)`` adds ``M(q)^-1 Q``.
+    """
+    f1, f2, b1, q = terms_sc(P[i, ML], P[i, INERTIA], P[i, MM_INERTIA], P[i, MLMLG], P[i, MMMLG], sn, cs, w)
     a = f1 + b1 * ui
     b = f2 - q * ui
     if active:
         ay, ath = _accel(P, i, t, y, v, th, use_fu1, use_d2, use_fu2)
         a = a + ay
         b = b + ath
+    if pushed and P[i, PUSH_F] != 0.0 and P[i, PUSH_T0] <= t < P[i, PUSH_T1]:
+        qy = P[i, PUSH_F]
+        qth = qy * P[i, LEVER] * cs if P[i, PUSH_BOB] != 0.0 else 0.0
+        off = P[i, ML] * cs
+        det = P[i, MT] * P[i, INERTIA] - off * off
+        a = a + (P[i, INERTIA] * qy - off * qth) / det
+        b = b + (P[i, MT] * qth - off * qy) / det
     return a, b
 
 
 @njit(**_JIT)
-def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, S, C):
-    """One classical RK4 step of eq. 14 for every trial, in place (:func:`nnsmc.model.rk4_step`).
+def rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, pushed, S, C):
+    """One classical RK4 step of eq. 14 for every trial, in place: the analytic plant's only step.
 
-    ``P`` (N, 11) per-trial constants (columns ``ML`` ...), ``X`` (4, N) the state
-    ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``,
+    ``P`` (N, :data:`N_PLANT_COLS`) per-trial constants (columns ``ML`` ...), ``X`` (4, N) the
+    state ``(y, y_dot, theta, theta_dot)``, ``u`` (N,) held over the step, ``t = k dt``,
     ``S`` and ``C`` sin and cos of ``theta`` (the first stage's, shared with the law).
-    The stages are :func:`_stage`, inlined by numba (a called helper measured 1.3-2x slower).
+    The stages are :func:`_stage`, inlined by numba (a called helper measured 1.3-2x slower),
+    at the times ``t, t + dt/2, t + dt/2, t + dt``.
     """
     h2 = 0.5 * dt
     k6 = dt / 6.0
     for i in range(X.shape[1]):
         y, v, th, w, ui = X[0, i], X[1, i], X[2, i], X[3, i], u[i]
-        a1, b1 = _stage(P, i, t, y, v, th, w, S[i], C[i], ui, active, use_fu1, use_d2, use_fu2)
+        a1, b1 = _stage(P, i, t, y, v, th, w, S[i], C[i], ui, active, use_fu1, use_d2, use_fu2, pushed)
         v2, th2, w2 = v + h2 * a1, th + h2 * w, w + h2 * b1
         a2, b2 = _stage(P, i, t + h2, y + h2 * v, v2, th2, w2, math.sin(th2), math.cos(th2), ui,
-                        active, use_fu1, use_d2, use_fu2)
+                        active, use_fu1, use_d2, use_fu2, pushed)
         v3, th3, w3 = v + h2 * a2, th + h2 * w2, w + h2 * b2
         a3, b3 = _stage(P, i, t + h2, y + h2 * v2, v3, th3, w3, math.sin(th3), math.cos(th3), ui,
-                        active, use_fu1, use_d2, use_fu2)
+                        active, use_fu1, use_d2, use_fu2, pushed)
         v4, th4, w4 = v + dt * a3, th + dt * w3, w + dt * b3
         a4, b4 = _stage(P, i, t + dt, y + dt * v3, v4, th4, w4, math.sin(th4), math.cos(th4), ui,
-                        active, use_fu1, use_d2, use_fu2)
+                        active, use_fu1, use_d2, use_fu2, pushed)
         X[0, i] = y + k6 * (v + 2.0 * v2 + 2.0 * v3 + v4)
         X[1, i] = v + k6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         X[2, i] = th + k6 * (w + 2.0 * w2 + 2.0 * w3 + w4)

@@ -12,8 +12,8 @@ inertia ``J`` about it); ``J = 0, l = L`` is the paper's case, for which
     b1 = 1 / D,  b2 = −cos x3 / (L D),  D = M + m sin² x3
 
 (docs/paper.md §2: the printed f1 lacks the square on x4 and f2 lacks sin x3).
-Scalar functions use :mod:`math` on Python floats: on tiny states that is ~10x
-faster than numpy and the runner calls them four times a step.
+:func:`terms` is the compiled :func:`nnsmc.kernels.terms`; the plants step
+eq. 14 with :func:`nnsmc.kernels.rk4_step` (:mod:`nnsmc.plants.analytic`).
 """
 
 from __future__ import annotations
@@ -130,19 +130,13 @@ class PlantConstants:
 def terms(p: CartPoleParams, theta: float, theta_dot: float) -> tuple[float, float, float, float]:
     """``(f1, f2, b1, b2)`` of eq. 2-3 at the given pendulum state.
 
-    ``y_ddot = f1 + b1 u`` and ``theta_ddot = f2 + b2 u``.
+    ``y_ddot = f1 + b1 u`` and ``theta_ddot = f2 + b2 u``.  Computed by the compiled
+    :func:`nnsmc.kernels.terms`, the one definition every plant step and law uses.
     """
-    s = math.sin(theta)
-    c = math.cos(theta)
-    ml = p.m * p.lc
-    inertia = p.J + ml * p.lc
-    det = (p.M + p.m) * inertia - (ml * c) ** 2
-    cent = ml * theta_dot * theta_dot * s  # centrifugal force on the cart
-    f1 = (inertia * cent - ml * ml * p.g * s * c) / det
-    f2 = ((p.M + p.m) * ml * p.g * s - ml * c * cent) / det
-    b1 = inertia / det
-    b2 = -ml * c / det
-    return f1, f2, b1, b2
+    from . import kernels
+
+    f1, f2, b1, q = kernels.terms(*PlantConstants.of(p).row(), float(theta), float(theta_dot))
+    return f1, f2, b1, -q
 
 
 def mass_matrix(p: CartPoleParams, theta: float) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -166,41 +160,8 @@ def derivative(p: CartPoleParams, x: State, u: float, a_y: float = 0.0, a_theta:
     return (x[1], f1 + b1 * u + a_y, x[3], f2 + b2 * u + a_theta)
 
 
-def rk4_step(p: CartPoleParams, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:
-    """One classical RK4 step of eq. 14 with ``u`` held constant (zero-order hold).
-
-    ``accel(t, y, y_dot, theta, theta_dot)`` returns the scenario's extra
-    accelerations; it is evaluated at every stage (times t, t+dt/2, t+dt/2, t+dt),
-    exactly as MuJoCo evaluates its passive-force callback under RK4.
-    """
-    h2 = 0.5 * dt
-    if accel is None:
-        k1 = derivative(p, x, u)
-        x2 = (x[0] + h2 * k1[0], x[1] + h2 * k1[1], x[2] + h2 * k1[2], x[3] + h2 * k1[3])
-        k2 = derivative(p, x2, u)
-        x3 = (x[0] + h2 * k2[0], x[1] + h2 * k2[1], x[2] + h2 * k2[2], x[3] + h2 * k2[3])
-        k3 = derivative(p, x3, u)
-        x4 = (x[0] + dt * k3[0], x[1] + dt * k3[1], x[2] + dt * k3[2], x[3] + dt * k3[3])
-        k4 = derivative(p, x4, u)
-    else:
-        k1 = derivative(p, x, u, *accel(t, *x))
-        x2 = (x[0] + h2 * k1[0], x[1] + h2 * k1[1], x[2] + h2 * k1[2], x[3] + h2 * k1[3])
-        k2 = derivative(p, x2, u, *accel(t + h2, *x2))
-        x3 = (x[0] + h2 * k2[0], x[1] + h2 * k2[1], x[2] + h2 * k2[2], x[3] + h2 * k2[3])
-        k3 = derivative(p, x3, u, *accel(t + h2, *x3))
-        x4 = (x[0] + dt * k3[0], x[1] + dt * k3[1], x[2] + dt * k3[2], x[3] + dt * k3[3])
-        k4 = derivative(p, x4, u, *accel(t + dt, *x4))
-    w = dt / 6.0
-    return (
-        x[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-        x[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        x[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-        x[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-    )
-
-
 def euler_step(p: CartPoleParams, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:
-    """One explicit Euler step (for the integrator comparison only)."""
+    """One explicit Euler step of eq. 14 (for the integrator comparison only)."""
     a = accel(t, *x) if accel is not None else (0.0, 0.0)
     k = derivative(p, x, u, *a)
     return (x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3])

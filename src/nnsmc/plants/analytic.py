@@ -1,47 +1,126 @@
-"""The analytic plant: eq. 14 integrated with fixed-step RK4 (or Euler)."""
+"""The analytic plant: eq. 14 integrated with fixed-step RK4, for one trial or many, by one compiled step.
+
+:class:`BatchAnalyticPlant` steps every trial of a sweep with :func:`nnsmc.kernels.rk4_step`;
+:class:`AnalyticPlant`, the plant of ``nnsmc run``, is the same class for one trial, so a
+sweep trial and its single run step the same machine code (the tests compare them bit for
+bit).  Each trial has its own true parameters and scenario: the disturbance terms of eq. 14
+and a push, whose generalised force ``Q`` (:meth:`nnsmc.scenarios.Scenario.push`) enters as
+the accelerations ``M(q)^-1 Q``.  A term whose gain is zero in every trial is skipped
+(adding an exact zero changes nothing for a finite state).  ``integrator = "euler"``
+(the integrator comparison of ``nnsmc crosscheck`` only) steps :func:`nnsmc.model.euler_step`.
+"""
 
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
+import numpy as np
+
+from .. import kernels
 from ..errors import InputError
-from ..model import CartPoleParams, State, euler_step, rk4_step
+from ..model import CartPoleParams, PlantConstants, State, euler_step
 from ..scenarios import Scenario
 
-INTEGRATORS = {"rk4": rk4_step, "euler": euler_step}
+Arr = np.ndarray
+INTEGRATORS = ("rk4", "euler")
 
 
-def _total_accel(p: CartPoleParams, scenario: Scenario):
-    """The scenario's extra accelerations, pushes included (``M(q)^-1 Q``), or ``None``."""
-    if not scenario.active:
+class BatchScenario:
+    """The disturbance terms of eq. 14 and the pushes of many trials: ``values`` (N, 6), columns :attr:`NAMES`."""
+
+    NAMES = ("d1", "d2_amp", "d2_omega", "d2_phase", "fu1_gain", "fu2_gain")  # eq. 14
+
+    def __init__(self, scenarios: Sequence[Scenario]) -> None:
+        self.active = any(s.accelerates for s in scenarios)
+        self.pushed = any(s.push_force for s in scenarios)
+        self.values = np.array([[float(getattr(s, name)) for name in self.NAMES] for s in scenarios],
+                               dtype=float).reshape(-1, len(self.NAMES))
+        # a term is used if its gain is non-zero in some trial (decided once: compaction keeps it);
+        # d1 is added whenever the scenario is active (a constant: nothing to skip)
+        used = np.any(self.values != 0.0, axis=0) if len(self.values) else np.zeros(len(self.NAMES), bool)
+        self.use_d2, self.use_fu1, self.use_fu2 = (bool(used[self.NAMES.index(n)])
+                                                   for n in ("d2_amp", "fu1_gain", "fu2_gain"))
+
+    @property
+    def flags(self) -> tuple[bool, bool, bool, bool, bool]:
+        """``(active, use_fu1, use_d2, use_fu2, pushed)`` as :func:`nnsmc.kernels.rk4_step` takes them."""
+        return self.active, self.use_fu1, self.use_d2, self.use_fu2, self.pushed
+
+
+def trig_of(th: Arr) -> tuple[Arr, Arr]:
+    """``(sin th, cos th)``, computed once per step and shared by the law and the plant."""
+    S, C = np.empty(len(th)), np.empty(len(th))
+    kernels.sincos(th, S, C)
+    return S, C
+
+
+def plant_matrix(params: Sequence[CartPoleParams], scenarios: Sequence[Scenario]) -> Arr:
+    """The per-trial constants of :func:`nnsmc.kernels.rk4_step`, (N, ``kernels.N_PLANT_COLS``)."""
+    K = kernels
+    pc = PlantConstants.of(list(params))
+    P = np.zeros((len(params), K.N_PLANT_COLS))
+    P[:, K.ML], P[:, K.INERTIA], P[:, K.MM_INERTIA] = pc.ml, pc.inertia, pc.Mm_inertia
+    P[:, K.MLMLG], P[:, K.MMMLG], P[:, K.MT] = pc.mlmlg, pc.Mmmlg, pc.M + pc.m
+    P[:, K.D1:K.FU2 + 1] = BatchScenario(scenarios).values
+    for i, (p, s) in enumerate(zip(params, scenarios)):
+        P[i, K.PUSH_F], P[i, K.PUSH_T0], P[i, K.PUSH_T1] = s.push_force, s.push_time, s.push_time + s.push_duration
+        P[i, K.PUSH_BOB], P[i, K.LEVER] = float(s.push_at == "bob"), p.L
+    return P
+
+
+class BatchAnalyticPlant:
+    """Eq. 14 with RK4 for many trials, each with its own true parameters and scenario.
+
+    The plant protocol of :mod:`nnsmc.sweep.engine`: ``state()``, ``step(u, k)``,
+    ``fault()`` (never: the analytic model has no resets) and ``take(keep)``.
+    The state is one ``(4, N)`` array, stepped in place.
+    """
+
+    name = "analytic"
+
+    def __init__(self, params: Sequence[CartPoleParams], scenarios: Sequence[Scenario], x0: Arr, dt: float) -> None:
+        self.scen = BatchScenario(scenarios)
+        self.P = plant_matrix(params, scenarios)
+        self.dt = float(dt)
+        self.X = np.ascontiguousarray(np.asarray(x0, dtype=float).reshape(-1, 4).T)
+
+    def state(self) -> tuple[Arr, Arr, Arr, Arr]:
+        X = self.X
+        return X[0], X[1], X[2], X[3]
+
+    def step(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+        """One RK4 step; ``trig`` = (sin, cos) of the current angles if already computed."""
+        S, C = trig if trig is not None else trig_of(self.X[2])
+        kernels.rk4_step(self.P, self.X, u, k * self.dt, self.dt, *self.scen.flags, S, C)
+
+    def step_begin(self, u: Arr, k: int, trig: tuple[Arr, Arr] | None = None) -> None:
+        self.step(u, k, trig)
+
+    def step_end(self) -> None:
+        pass
+
+    def fault(self) -> tuple[Arr, list[str]] | None:
         return None
-    if not scenario.push_force:
-        return scenario.accel
-    lever = p.L
-    mt, ml, inertia = p.M + p.m, p.m * p.lc, p.hinge_inertia
 
-    def accel(t: float, y: float, yd: float, th: float, thd: float) -> tuple[float, float]:
-        a_y, a_th = scenario.accel(t, y, yd, th, thd)
-        qy, qth = scenario.push(t, th, lever)
-        if qy or qth:
-            off = ml * math.cos(th)
-            det = mt * inertia - off * off
-            a_y += (inertia * qy - off * qth) / det
-            a_th += (mt * qth - off * qy) / det
-        return a_y, a_th
+    def take(self, keep: Arr) -> None:
+        self.P = self.P[keep]
+        self.scen.values = self.scen.values[keep]
+        self.X = np.ascontiguousarray(self.X[:, keep])
 
-    return accel
+    def close(self) -> None:
+        pass
 
 
 class AnalyticPlant:
-    """Eq. 14 with the true parameters ``params`` and the scenario's disturbances.
+    """The plant of ``nnsmc run``: :class:`BatchAnalyticPlant` for one trial.
 
     Parameters
     ----------
     params : CartPoleParams
         True plant parameters (mass error already applied).
     scenario : Scenario
-        Disturbance terms; evaluated at every integrator stage.
+        Disturbance terms and push; evaluated at every integrator stage.
     dt : float
         Time step [s].
     integrator : {"rk4", "euler"}
@@ -52,26 +131,39 @@ class AnalyticPlant:
     def __init__(self, params: CartPoleParams, scenario: Scenario, dt: float, integrator: str = "rk4") -> None:
         if integrator not in INTEGRATORS:
             raise InputError(f"unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}")
+        if integrator == "euler" and scenario.push_force:
+            raise InputError("the Euler integrator (for the integrator comparison) takes no push")
         self.params = params
         self.scenario = scenario
         self.dt = float(dt)
-        self._step = INTEGRATORS[integrator]
-        self._accel = _total_accel(params, scenario)
+        self.integrator = integrator
+        self._one = BatchAnalyticPlant([params], [scenario], np.zeros((1, 4)), dt)
+        self._u = np.zeros(1)
         self._x: State = (0.0, 0.0, 0.0, 0.0)
         self._k = 0
 
     def reset(self, x0: State) -> None:
         self._x = tuple(float(v) for v in x0)  # type: ignore[assignment]
+        self._one.X[:, 0] = self._x
         self._k = 0
 
     def step(self, u: float) -> None:
-        # Time from the step count, never accumulated (STYLE: drive by step count).
-        try:
-            self._x = self._step(self.params, self._x, u, self._k * self.dt, self.dt, self._accel)
-        except (ValueError, OverflowError):
-            # math.sin(inf) raises; an overflow inside a stage is a non-finite state, not a crash.
-            self._x = (math.nan, math.nan, math.nan, math.nan)
+        # time from the step count, never accumulated (20 000 x 0.001 summed is not 20)
+        if self.integrator == "euler":
+            self._x = self._euler(u)
+        else:
+            self._u[0] = u
+            self._one.step(self._u, self._k)
+            self._x = tuple(self._one.X[:, 0].tolist())  # type: ignore[assignment]
         self._k += 1
+
+    def _euler(self, u: float) -> State:
+        sc = self.scenario
+        accel = sc.accel if sc.accelerates else None
+        try:
+            return euler_step(self.params, self._x, u, self._k * self.dt, self.dt, accel)
+        except (ValueError, OverflowError):  # math.sin(inf) raises: a non-finite state, not a crash
+            return (math.nan, math.nan, math.nan, math.nan)
 
     def state(self) -> State:
         return self._x

@@ -1,9 +1,9 @@
 """Parameter-randomised Monte Carlo sweeps (issue 5): spec, batched stepping, executors, results.
 
 * :mod:`.spec` and :mod:`.distributions`: the sweep as data (TOML) and its seeding;
-* :mod:`.batch_model`, :mod:`.batch_controllers`, :mod:`.mujoco_batch`: many trials per
-  worker in one batched loop (analytic model, and MuJoCo's ``mj_step`` called from compiled code), whose
-  per-step work is the compiled kernels of :mod:`.kernels`;
+* :mod:`.batch_controllers`, :mod:`.mujoco_batch`: many trials per worker in one
+  batched loop (the analytic plant of :mod:`nnsmc.plants.analytic`, and MuJoCo's ``mj_step``
+  called from compiled code), whose per-step work is the compiled kernels of :mod:`nnsmc.kernels`;
 * :mod:`.streaming` and :mod:`.engine`: the runner's rules and metrics without trajectories;
 * :mod:`.store` and :mod:`.executors`: resumable results, local processes or a Dask cluster;
 * :mod:`.report` and :mod:`.robustness`: ``nnsmc sweep-report`` and the reproduction's section.

@@ -23,7 +23,7 @@ import numpy as np
 from .. import kernels
 from ..config import RunConfig
 from ..runner import make_controller
-from .batch_model import trig_of
+from ..plants.analytic import trig_of
 
 Arr = np.ndarray
 

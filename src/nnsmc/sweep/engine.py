@@ -33,7 +33,7 @@ from ..errors import RunFailed
 from ..metrics import METRIC_KEYS
 from ..runner import RunResult, make_controller, simulate
 from .batch_controllers import compiled_law_of, make_batch_controller
-from .batch_model import BatchAnalyticPlant, trig_of
+from ..plants.analytic import BatchAnalyticPlant, trig_of
 from ..kernels import all_finite, state_ok
 from ..kernels import RANGE_DONE, TIME_STUCK
 from .spec import SweepSpec, Trial, build_spec
