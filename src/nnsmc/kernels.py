@@ -229,10 +229,10 @@ def mujoco_prepare(ids, every, ctrl, when, u, t, timed):
 
 
 # --- controllers ----------------------------------------------------------------------
-# Each law is written once, here: the batched sweep calls it for every trial, and the scalar
-# controller of nnsmc run (nnsmc.controllers) is a view that calls it for a batch of one.
-# ``sig`` (N, n_signals) receives the controller's signals (its trajectory.csv columns) when it
-# has rows; a sweep passes an empty one.
+# Each law is written once, as a function of one trial (``_smc`` ...), inlined into two drivers:
+# the batched loop a sweep calls for every trial (``smc`` ...), and ``smc_one`` ..., which the
+# scalar controller of nnsmc run calls for its one trial and which returns the force and the
+# controller's signals (its trajectory.csv columns).  The batched drivers drop the signals.
 
 @njit(**_JIT)
 def sine_force(amplitude, omega, t):
@@ -257,140 +257,199 @@ def rbf_scalar(s, m, sigma, phi, dm, ds):
         ds[j] = p * 2.0 * diff * diff / (w2 * sg)
 
 
-@njit(**_JIT)
-def smc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, out, sig):
-    """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none); signals ``S, ueq, usw``.
+@njit(inline="always", **_JIT)
+def _smc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max):
+    """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none); returns ``(u, S, ueq, usw)``.
 
-    ``sc = (c1, c2, alpha1, alpha2, yd)``, ``pc`` the nominal plant's 5 constants, ``S`` and
-    ``C`` sin and cos of ``th`` (:func:`sincos`; the analytic plant's first RK4 stage reuses them).
+    ``sc = (c1, c2, alpha1, alpha2, yd)``, ``pc`` the nominal plant's 5 constants
+    (:meth:`nnsmc.model.PlantConstants.row`), ``sn``, ``cs`` sin and cos of ``th``.
     """
+    s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                                    y, v, th, w, sn, cs)
+    sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
+    usw = neg_eta * sw / gs
+    return _clip(ueq + usw, -u_max, u_max), s, ueq, usw
+
+
+@njit(**_JIT)
+def smc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, out):
+    """:func:`_smc` of every trial (``S``, ``C``: sin and cos of ``th``, shared with the analytic plant)."""
     for i in range(y.shape[0]):
-        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i], S[i], C[i])
-        sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
-        usw = neg_eta * sw / gs
-        out[i] = _clip(ueq + usw, -u_max, u_max)
-        if sig.shape[0]:
-            sig[i, 0], sig[i, 1], sig[i, 2] = s, ueq, usw
+        out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max)[0]
+
+
+@njit(**_JIT)
+def smc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max):
+    """:func:`_smc` of one trial."""
+    return _smc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max)
+
+
+@njit(inline="always", **_JIT)
+def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
+            W, m, sigma, phi_now, dm, ds):
+    """eq. 18-22 with the explicit-Euler adaptation of eq. 29 for one trial; ``W``, ``m``, ``sigma`` (k,)
+    in place (``phi_now``, ``dm``, ``ds``: scratch).  Returns ``(u, S, ueq, usw, psi_bar)``."""
+    k = W.shape[0]
+    s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                                    y, v, th, w, sn, cs)
+    rbf_scalar(s, m, sigma, phi_now, dm, ds)
+    psi = W[0] * phi_now[0]
+    for j in range(1, k):
+        psi = psi + W[j] * phi_now[j]
+    sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
+    usw = neg_eta * sw / gs
+    u = ueq - psi / gs + usw
+    g = sign_dt * s
+    for j in range(k):  # every update from the old W, m, sigma
+        wold = W[j]
+        W[j] = wold + g * eta1 * phi_now[j]
+        if eta2 != 0.0:
+            m[j] = m[j] + g * eta2 * wold * dm[j]
+        if eta3 != 0.0:
+            sigma[j] = _max(sigma[j] + g * eta3 * wold * ds[j], sigma_min)
+    return _clip(u, -u_max, u_max), s, ueq, usw, psi
 
 
 @njit(**_JIT)
 def iansmc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
-           W, m, sigma, out, sig):
-    """eq. 18-22 with the explicit-Euler adaptation of eq. 29; ``W``, ``m``, ``sigma`` (N, k) in place.
-
-    Signals ``S, ueq, usw, psi_bar`` and the network before its update: ``|W|``, mean ``m``, mean ``sigma``.
-    """
+           W, m, sigma, out):
+    """:func:`_iansmc` of every trial; ``W``, ``m``, ``sigma`` (N, k), a row per trial."""
     k = W.shape[1]
     phi_now, dm, ds = np.empty(k), np.empty(k), np.empty(k)
     for i in range(y.shape[0]):
-        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i], S[i], C[i])
-        rbf_scalar(s, m[i], sigma[i], phi_now, dm, ds)
-        psi = W[i, 0] * phi_now[0]
+        out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max, eta1, eta2,
+                         eta3, sign_dt, sigma_min, W[i], m[i], sigma[i], phi_now, dm, ds)[0]
+
+
+@njit(**_JIT)
+def iansmc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
+               W, m, sigma):
+    """:func:`_iansmc` of one trial (``W``, ``m``, ``sigma`` (k,)); its signals add the network before
+    its update: ``|W|``, mean ``m``, mean ``sigma``."""
+    k = W.shape[0]
+    ww, ms, ss = 0.0, 0.0, 0.0
+    for j in range(k):
+        ww = ww + W[j] * W[j]
+        ms = ms + m[j]
+        ss = ss + sigma[j]
+    phi_now, dm, ds = np.empty(k), np.empty(k), np.empty(k)
+    u, s, ueq, usw, psi = _iansmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max,
+                                  eta1, eta2, eta3, sign_dt, sigma_min, W, m, sigma, phi_now, dm, ds)
+    return u, s, ueq, usw, psi, math.sqrt(ww), ms / k, ss / k
+
+
+@njit(inline="always", **_JIT)
+def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
+           W, prev, prev_phi, phi_now):
+    """eq. 32-36 with the NLMS rule of docs/design.md §6 for one trial; ``W``, ``prev_phi`` (k,) and
+    ``prev = (S, u, g_S, phi·phi)`` of the previous step (4,) in place (``phi_now``: scratch).
+
+    Returns ``(u, S, ueq, ueq_nn, usw)``: ``ueq`` is the nominal model's, never applied.
+    """
+    k = W.shape[0]
+    s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                                    y, v, th, w, sn, cs)
+    z0, z1, z2 = v * scale[0], th * scale[1], w * scale[2]
+    for j in range(k):
+        d0 = z0 - centres[j, 0]
+        d1 = z1 - centres[j, 1]
+        d2 = z2 - centres[j, 2]
+        phi_now[j] = math.exp(-(d0 * d0 + d1 * d1 + d2 * d2) / w2[j])
+    sgn = 1.0 if gs > 0 else -1.0
+    sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
+    usw = neg_K * sw * sgn
+    if started:
+        target = prev[1] - (s - prev[0]) / (dt * prev[2])
+        acc = W[0] * prev_phi[0]
         for j in range(1, k):
-            psi = psi + W[i, j] * phi_now[j]
-        sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
-        usw = neg_eta * sw / gs
-        u = ueq - psi / gs + usw
-        if sig.shape[0]:
-            ww, ms, ss = 0.0, 0.0, 0.0
-            for j in range(k):
-                ww = ww + W[i, j] * W[i, j]
-                ms = ms + m[i, j]
-                ss = ss + sigma[i, j]
-            sig[i, 0], sig[i, 1], sig[i, 2], sig[i, 3] = s, ueq, usw, psi
-            sig[i, 4], sig[i, 5], sig[i, 6] = math.sqrt(ww), ms / k, ss / k
-        g = sign_dt * s
-        for j in range(k):  # every update from the old W, m, sigma
-            wold = W[i, j]
-            W[i, j] = wold + g * eta1 * phi_now[j]
-            if eta2 != 0.0:
-                m[i, j] = m[i, j] + g * eta2 * wold * dm[j]
-            if eta3 != 0.0:
-                sigma[i, j] = _max(sigma[i, j] + g * eta3 * wold * ds[j], sigma_min)
-        out[i] = _clip(u, -u_max, u_max)
+            acc = acc + W[j] * prev_phi[j]
+        gain = gamma * (target - acc) / (prev[3] + 1e-9)
+        for j in range(k):
+            W[j] = W[j] + gain * prev_phi[j]
+    acc = W[0] * phi_now[0]
+    pp = phi_now[0] * phi_now[0]
+    for j in range(1, k):
+        acc = acc + W[j] * phi_now[j]
+        pp = pp + phi_now[j] * phi_now[j]
+    u = acc + usw
+    prev[0], prev[1], prev[2], prev[3] = s, u, gs, pp
+    for j in range(k):
+        prev_phi[j] = phi_now[j]
+    return u, s, ueq, acc, usw
 
 
 @njit(**_JIT)
 def nnsmc(sc, pc, y, v, th, w, S, C, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
-          W, prev_s, prev_u, prev_gs, prev_phi, prev_pp, out, sig):
-    """eq. 32-36 with the NLMS rule of docs/design.md §6; ``W``, ``prev_phi`` (N, k) and the
-    previous step's ``S``, ``u``, ``g_S``, ``phi·phi`` (N,) in place.
-
-    Signals ``S, ueq`` (the nominal model's), ``ueq_nn`` (the network after its update), ``usw``, ``|W|``.
-    """
-    k = W.shape[1]
-    phi_now = np.empty(k)
+          W, prev, prev_phi, out):
+    """:func:`_nnsmc` of every trial; ``W``, ``prev_phi`` (N, k) and ``prev`` (N, 4), a row per trial."""
+    phi_now = np.empty(W.shape[1])
     for i in range(y.shape[0]):
-        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i], S[i], C[i])
-        z0, z1, z2 = v[i] * scale[0], th[i] * scale[1], w[i] * scale[2]
-        for j in range(k):
-            d0 = z0 - centres[j, 0]
-            d1 = z1 - centres[j, 1]
-            d2 = z2 - centres[j, 2]
-            phi_now[j] = math.exp(-(d0 * d0 + d1 * d1 + d2 * d2) / w2[j])
-        sgn = 1.0 if gs > 0 else -1.0
-        sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
-        usw = neg_K * sw * sgn
-        if started:
-            target = prev_u[i] - (s - prev_s[i]) / (dt * prev_gs[i])
-            acc = W[i, 0] * prev_phi[i, 0]
-            for j in range(1, k):
-                acc = acc + W[i, j] * prev_phi[i, j]
-            gain = gamma * (target - acc) / (prev_pp[i] + 1e-9)
-            for j in range(k):
-                W[i, j] = W[i, j] + gain * prev_phi[i, j]
-        acc = W[i, 0] * phi_now[0]
-        pp = phi_now[0] * phi_now[0]
-        for j in range(1, k):
-            acc = acc + W[i, j] * phi_now[j]
-            pp = pp + phi_now[j] * phi_now[j]
-        u = acc + usw
-        prev_s[i], prev_u[i], prev_gs[i], prev_pp[i] = s, u, gs, pp
-        for j in range(k):
-            prev_phi[i, j] = phi_now[j]
-        if sig.shape[0]:
-            ww = 0.0
-            for j in range(k):
-                ww = ww + W[i, j] * W[i, j]
-            sig[i, 0], sig[i, 1], sig[i, 2], sig[i, 3], sig[i, 4] = s, ueq, acc, usw, math.sqrt(ww)
-        out[i] = u
+        out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_K, phi, use_sign, dt, gamma, scale,
+                        centres, w2, started, W[i], prev[i], prev_phi[i], phi_now)[0]
 
 
 @njit(**_JIT)
-def lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, out, sig):
-    """``u = -K e`` with the position error clipped to ``e_max`` (inf: none); the running cost
-    ``cost += dt/2 (e' Q e + r u^2)`` (N,) in place; signals ``cost, u_raw``."""
-    for i in range(y.shape[0]):
-        e0 = y[i] - yd
-        ec = _clip(e0, -e_max, e_max)
-        e1, e2, e3 = v[i], th[i], w[i]
-        u_raw = -(K[0] * ec + K[1] * e1 + K[2] * e2 + K[3] * e3)
-        u = _clip(u_raw, -u_max, u_max)
-        cost[i] = cost[i] + 0.5 * dt * (q[0] * e0 * e0 + q[1] * e1 * e1 + q[2] * e2 * e2 + q[3] * e3 * e3 + r * u * u)
-        if sig.shape[0]:
-            sig[i, 0], sig[i, 1] = cost[i], u_raw
-        out[i] = u
+def nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started, W, prev, prev_phi):
+    """:func:`_nnsmc` of one trial; its signals add ``|W|`` after the update."""
+    u, s, ueq, acc, usw = _nnsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_K, phi, use_sign, dt, gamma,
+                                 scale, centres, w2, started, W, prev, prev_phi, np.empty(W.shape[0]))
+    ww = 0.0
+    for j in range(W.shape[0]):
+        ww = ww + W[j] * W[j]
+    return u, s, ueq, acc, usw, math.sqrt(ww)
+
+
+@njit(inline="always", **_JIT)
+def _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost):
+    """``u = -K e`` with the position error clipped to ``e_max`` (inf: none), and the running cost
+    ``cost[0] += dt/2 (e' Q e + r u^2)`` of one trial; returns ``(u, cost, u_raw)``."""
+    e0 = y - yd
+    ec = _clip(e0, -e_max, e_max)
+    u_raw = -(K[0] * ec + K[1] * v + K[2] * th + K[3] * w)
+    u = _clip(u_raw, -u_max, u_max)
+    cost[0] = cost[0] + 0.5 * dt * (q[0] * e0 * e0 + q[1] * v * v + q[2] * th * th + q[3] * w * w + r * u * u)
+    return u, cost[0], u_raw
 
 
 @njit(**_JIT)
-def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out, sig):
-    """Super-twisting on the hierarchical surface; the integrator ``wint`` (N,) in place
-    (held while the force is limited); signals ``S, ueq, w, u_raw``."""
+def lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, out):
+    """:func:`_lqr` of every trial; ``cost`` (N, 1)."""
     for i in range(y.shape[0]):
-        s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
-                              y[i], v[i], th[i], w[i], S[i], C[i])
-        sg = _sign(s)
-        wi = wint[i]
-        u_raw = ueq + (neg_k1 * math.sqrt(abs(s)) * sg + wi) / gs
-        u = _clip(u_raw, -u_max, u_max)
-        if u == u_raw:
-            wint[i] = wi - k2 * sg * dt
-        if sig.shape[0]:
-            sig[i, 0], sig[i, 1], sig[i, 2], sig[i, 3] = s, ueq, wi, u_raw
-        out[i] = u
+        out[i] = _lqr(K, yd, e_max, y[i], v[i], th[i], w[i], u_max, q, r, dt, cost[i])[0]
+
+
+@njit(**_JIT)
+def lqr_one(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost):
+    """:func:`_lqr` of one trial (``cost`` (1,))."""
+    return _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost)
+
+
+@njit(inline="always", **_JIT)
+def _stsmc(sc, pc, y, v, th, w, sn, cs, neg_k1, k2, dt, u_max, wint):
+    """Super-twisting on the hierarchical surface for one trial; the integrator ``wint[0]`` in place
+    (held while the force is limited).  Returns ``(u, S, ueq, w, u_raw)`` (``w`` before its update)."""
+    s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
+                                    y, v, th, w, sn, cs)
+    sg = _sign(s)
+    wi = wint[0]
+    u_raw = ueq + (neg_k1 * math.sqrt(abs(s)) * sg + wi) / gs
+    u = _clip(u_raw, -u_max, u_max)
+    if u == u_raw:
+        wint[0] = wi - k2 * sg * dt
+    return u, s, ueq, wi, u_raw
+
+
+@njit(**_JIT)
+def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out):
+    """:func:`_stsmc` of every trial; ``wint`` (N, 1)."""
+    for i in range(y.shape[0]):
+        out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, wint[i])[0]
+
+
+@njit(**_JIT)
+def stsmc_one(sc, pc, y, v, th, w, neg_k1, k2, dt, u_max, wint):
+    """:func:`_stsmc` of one trial (``wint`` (1,))."""
+    return _stsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_k1, k2, dt, u_max, wint)
 
 
 # --- streaming metrics ---------------------------------------------------------------------
@@ -487,11 +546,11 @@ def step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out):
 
 
 @njit(**_JIT)
-def law(kind, P, sc, pc, V1, V2, M2, A, B, t, y, v, th, w, S, C, out, sig):
+def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
     """The force of every active trial under the law ``kind`` (its batched controller's ``fast()`` arguments).
 
-    The same kernels, with the same arguments, as the controllers' ``__call__``, so the forces
-    and the adaptive states are the same bits.
+    The same kernels, with the same arguments, as the batched controllers' ``__call__``, so the
+    forces and the adaptive states are the same bits.
     """
     if kind == LAW_NONE:
         for i in range(out.shape[0]):
@@ -501,23 +560,23 @@ def law(kind, P, sc, pc, V1, V2, M2, A, B, t, y, v, th, w, S, C, out, sig):
         for i in range(out.shape[0]):
             out[i] = f
     elif kind == LAW_SMC:
-        smc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], out, sig)
+        smc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], out)
     elif kind == LAW_IANSMC:
         iansmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], P[5], P[6], P[7], P[8],
-               A[0], A[1], A[2], out, sig)
+               A[0], A[1], A[2], out)
     elif kind == LAW_NNSMC:
         nnsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2, P[5] != 0.0,
-              A[0], B[0], B[1], B[2], A[3], B[3], out, sig)
+              A[0], A[1], A[2], out)
     elif kind == LAW_LQR:
-        lqr(V1, P[0], P[1], y, v, th, w, P[2], V2, P[3], P[4], B[0], out, sig)
+        lqr(V1, P[0], P[1], y, v, th, w, P[2], V2, P[3], P[4], A[0], out)
     else:  # LAW_STSMC
-        stsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2], P[3], B[4], out, sig)
+        stsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2], P[3], A[0], out)
 
 
 @njit(**_JIT)
 def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, timed, spec_in, spec_out, last_time,
               bad, k0, k_end, control_every, dt, th_lim, rail, u, unew,
-              kind, P, sc, pc, V1, V2, M2, A, B,
+              kind, P, sc, pc, V1, V2, M2, A,
               rows0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out):
     """Steps ``k0 .. k_end - 1`` of the engine's loop for one group; returns ``(k, how)``.
 
@@ -531,7 +590,6 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, tim
     n = u.shape[0]
     y, v, th, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     S, C = np.empty(n), np.empty(n)
-    nosig = np.empty((0, 1))  # a sweep records no signals
     for k in range(k0, k_end):
         for j in range(n):
             r = j if every else ids[j]
@@ -541,7 +599,7 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, tim
             return k, STATE_CHECK
         sincos(th, S, C)
         if k % control_every == 0:
-            law(kind, P, sc, pc, V1, V2, M2, A, B, k * dt, y, v, th, w, S, C, unew, nosig)
+            law(kind, P, sc, pc, V1, V2, M2, A, k * dt, y, v, th, w, S, C, unew)
             if not all_finite(unew):
                 return k, BAD_FORCE
             for j in range(n):

@@ -62,19 +62,17 @@ class IANSMC(HierarchicalSMC):
         self.reset()
 
     def reset(self) -> None:
-        """The network's initial weights, centres and widths, each (1, k): one trial of the compiled law."""
+        """The network's initial weights, centres and widths, each (k,): the compiled law's state."""
         self.limit.reset()
         k = int(self.p["rbf_nodes"])
         span = float(self.p["rbf_span"])
-        self.W = np.full((1, k), float(self.p["rbf_w0"]))
-        self.m = (np.linspace(-span, span, k) if k > 1 else np.zeros(1))[None, :].copy()
-        self.sigma = np.full((1, k), float(self.p["rbf_width"]))
+        self.W = np.full(k, float(self.p["rbf_w0"]))
+        self.m = np.linspace(-span, span, k) if k > 1 else np.zeros(1)
+        self.sigma = np.full(k, float(self.p["rbf_width"]))
 
     def __call__(self, t: float, x: State) -> float:
-        o = self.one
-        o.load(x)
-        kernels.iansmc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.eta, self.phi, self.use_sign,
-                       self.u_max, self.eta1, self.eta2, self.eta3, self.sign * self.dt, self.sigma_min,
-                       self.W, self.m, self.sigma, o.out, o.sig)
-        self.signals = o.signals()
-        return self.limit.note(float(o.out[0]))
+        u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max,
+                                     self.eta1, self.eta2, self.eta3, self.sign * self.dt, self.sigma_min,
+                                     self.W, self.m, self.sigma)
+        self.signals = tuple(sig)
+        return self.limit.note(u)

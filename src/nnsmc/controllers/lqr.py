@@ -53,7 +53,6 @@ from ..model import CartPoleParams, State, linearise
 from ..params import Param
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
-from .one_trial import OneTrial
 from .smc import equivalent_length
 
 # Bryson references (docs/baselines.md): cart error, velocity, tilt.
@@ -144,11 +143,10 @@ class LQR(Controller):
         self.limit = ForceLimit(p["u_max"])
         self.u_max = self.limit.bound
         self.q_arr = np.array(self.q, dtype=float)
-        self.one = OneTrial(len(self.signal_names))
         self.reset()
 
     def reset(self) -> None:
-        self.cost = np.zeros(1)  # the running cost, one trial of the compiled law's state
+        self.cost = np.zeros(1)  # the running cost: the compiled law's state
         self.limit.reset()
 
     def closed_loop(self) -> np.ndarray:
@@ -157,9 +155,7 @@ class LQR(Controller):
         return np.array(A) - np.outer(B, self.K)
 
     def __call__(self, t: float, x: State) -> float:
-        o = self.one
-        o.load(x)
-        kernels.lqr(self.gain, self.yd, self.e_max, o.y, o.v, o.th, o.w, self.u_max, self.q_arr, self.r, self.dt,
-                    self.cost, o.out, o.sig)
-        self.signals = o.signals()
-        return self.limit.note(float(o.out[0]))
+        u, *sig = kernels.lqr_one(self.gain, self.yd, self.e_max, *x, self.u_max, self.q_arr, self.r, self.dt,
+                                  self.cost)
+        self.signals = tuple(sig)
+        return self.limit.note(u)

@@ -32,7 +32,6 @@ from .. import kernels
 from ..model import PlantConstants, State
 from ..params import Param
 from .base import Controller
-from .one_trial import OneTrial
 from .rbf import grid_centres
 from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, default_gain_at_upright
 from ..surface import Surface
@@ -76,7 +75,6 @@ class NNSMC(Controller):
         self.pc = np.array(PlantConstants.of(self.nominal).row(), dtype=float)
         self.use_sign = self.switch == "sign"
         self.w2 = self.widths ** 2
-        self.one = OneTrial(len(self.signal_names))
         self.reset()
 
     def surface(self) -> dict[str, float]:
@@ -84,19 +82,16 @@ class NNSMC(Controller):
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def reset(self) -> None:
-        """No weights, no previous step; each array is one trial of the compiled law's state."""
+        """No weights, no previous step: the compiled law's state."""
         k = len(self.centres)
-        self.W = np.zeros((1, k))
+        self.W = np.zeros(k)
         self.started = False  # the first call has no previous step to learn from
-        self.prev_s, self.prev_u, self.prev_gs, self.prev_pp = (np.zeros(1) for _ in range(4))
-        self.prev_phi = np.zeros((1, k))
+        self.prev = np.zeros(4)  # S, u, g_S, phi.phi of the previous step
+        self.prev_phi = np.zeros(k)
 
     def __call__(self, t: float, x: State) -> float:
-        o = self.one
-        o.load(x)
-        kernels.nnsmc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.K, self.phi, self.use_sign, self.dt,
-                      self.gamma, self.scale, self.centres, self.w2, self.started,
-                      self.W, self.prev_s, self.prev_u, self.prev_gs, self.prev_phi, self.prev_pp, o.out, o.sig)
+        u, *sig = kernels.nnsmc_one(self.sc, self.pc, *x, -self.K, self.phi, self.use_sign, self.dt, self.gamma,
+                                    self.scale, self.centres, self.w2, self.started, self.W, self.prev, self.prev_phi)
         self.started = True
-        self.signals = o.signals()
-        return float(o.out[0])
+        self.signals = tuple(sig)
+        return u

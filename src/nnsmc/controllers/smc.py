@@ -17,7 +17,6 @@ from ..params import Param
 from ..surface import Surface
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
-from .one_trial import OneTrial
 
 
 # --- designs -------------------------------------------------------------------
@@ -105,19 +104,15 @@ class HierarchicalSMC(Controller):
         self.pc = np.array(PlantConstants.of(self.nominal).row(), dtype=float)
         self.use_sign = self.switch == "sign"
         self.u_max = self.limit.bound
-        self.one = OneTrial(len(self.signal_names))
 
     def surface(self) -> dict[str, float]:
         s = self.surf
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def __call__(self, t: float, x: State) -> float:
-        o = self.one
-        o.load(x)
-        kernels.smc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.eta, self.phi, self.use_sign,
-                    self.u_max, o.out, o.sig)
-        self.signals = o.signals()
-        return self.limit.note(float(o.out[0]))
+        u, *sig = kernels.smc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max)
+        self.signals = tuple(sig)
+        return self.limit.note(u)
 
 
 class SaturatedSMC(HierarchicalSMC):

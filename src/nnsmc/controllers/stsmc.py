@@ -45,7 +45,6 @@ from ..params import Param
 from ..surface import Surface
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
-from .one_trial import OneTrial
 from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS
 
 STSMC_C = 1.0  # bound on |d rho/dt| [units of S per s²], docs/baselines.md
@@ -83,11 +82,10 @@ class SuperTwistingSMC(Controller):
         self.sc = np.array([surf.c1, surf.c2, surf.alpha1, surf.alpha2, self.yd], dtype=float)
         self.pc = np.array(PlantConstants.of(self.nominal).row(), dtype=float)
         self.u_max = self.limit.bound
-        self.one = OneTrial(len(self.signal_names))
         self.reset()
 
     def reset(self) -> None:
-        self.wint = np.zeros(1)  # the integrator w, one trial of the compiled law's state
+        self.wint = np.zeros(1)  # the integrator w: the compiled law's state
         self.limit.reset()
 
     def surface(self) -> dict[str, float]:
@@ -95,9 +93,6 @@ class SuperTwistingSMC(Controller):
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def __call__(self, t: float, x: State) -> float:
-        o = self.one
-        o.load(x)
-        kernels.stsmc(self.sc, self.pc, o.y, o.v, o.th, o.w, o.S, o.C, -self.k1, self.k2, self.dt, self.u_max,
-                      self.wint, o.out, o.sig)
-        self.signals = o.signals()
-        return self.limit.note(float(o.out[0]))
+        u, *sig = kernels.stsmc_one(self.sc, self.pc, *x, -self.k1, self.k2, self.dt, self.u_max, self.wint)
+        self.signals = tuple(sig)
+        return self.limit.note(u)

@@ -30,19 +30,17 @@ Arr = np.ndarray
 # the unused slots of fast(): every law takes the same argument types (one compiled loop)
 _E1 = np.zeros(0)
 _E2 = np.zeros((0, 0))
-_NOSIG = np.zeros((0, 1))  # a sweep records no signals
 _A0 = (_E2, _E2, _E2, _E2)
-_B0 = (_E1, _E1, _E1, _E1, _E1)
 
 
 def _fast(kind: int, params, sc: Arr = _E1, pc: Arr = _E1, V1: Arr = _E1, V2: Arr = _E1, M2: Arr = _E2,
-          A: tuple = _A0, B: tuple = _B0) -> tuple:
-    return (kind, np.array(params, dtype=float), sc, pc, V1, V2, M2, A, B)
+          A: tuple = _A0) -> tuple:
+    return (kind, np.array(params, dtype=float), sc, pc, V1, V2, M2, (A + _A0)[:4])
 
 
 def _per_trial(a: Arr, n: int) -> Arr:
-    """The scalar controller's one-trial state ``a`` (first axis 1) for ``n`` trials."""
-    return np.repeat(np.asarray(a), n, axis=0)
+    """The scalar controller's state ``a`` (its law's state for one trial) repeated for ``n`` trials."""
+    return np.repeat(np.asarray(a)[None, ...], n, axis=0)
 
 
 class BatchController:
@@ -67,7 +65,7 @@ class BatchController:
         raise NotImplementedError
 
     def fast(self) -> tuple | None:
-        """``(kind, P, sc, pc, V1, V2, M2, A, B)`` of :func:`nnsmc.kernels.law`, or ``None``."""
+        """``(kind, P, sc, pc, V1, V2, M2, A)`` of :func:`nnsmc.kernels.law`, or ``None``."""
         return None
 
 
@@ -98,8 +96,7 @@ class BatchSMC(BatchController):
 
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))
-        kernels.smc(c.sc, c.pc, y, v, th, w, *(trig or trig_of(th)), -c.eta, c.phi, c.use_sign, c.u_max, out,
-                    _NOSIG)
+        kernels.smc(c.sc, c.pc, y, v, th, w, *(trig or trig_of(th)), -c.eta, c.phi, c.use_sign, c.u_max, out)
         return out
 
     def fast(self):
@@ -120,7 +117,7 @@ class BatchIANSMC(BatchController):
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))
         kernels.iansmc(c.sc, c.pc, y, v, th, w, *(trig or trig_of(th)), *self._params(),
-                       self.W, self.m, self.sigma, out, _NOSIG)
+                       self.W, self.m, self.sigma, out)
         return out
 
     def fast(self):
@@ -132,7 +129,7 @@ class BatchNNSMC(BatchController):
     """``nnsmc``: eq. 32-36 with the NLMS rule of docs/design.md §6, one network per trial."""
 
     name = "nnsmc"
-    state_names = ("W", "prev_s", "prev_u", "prev_gs", "prev_phi", "prev_pp")
+    state_names = ("W", "prev", "prev_phi")
 
     def __init__(self, cfg: RunConfig, n: int) -> None:
         super().__init__(cfg, n)
@@ -141,8 +138,7 @@ class BatchNNSMC(BatchController):
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))
         kernels.nnsmc(c.sc, c.pc, y, v, th, w, *(trig or trig_of(th)), -c.K, c.phi, c.use_sign, c.dt,
-                      c.gamma, c.scale, c.centres, c.w2, self.started,
-                      self.W, self.prev_s, self.prev_u, self.prev_gs, self.prev_phi, self.prev_pp, out, _NOSIG)
+                      c.gamma, c.scale, c.centres, c.w2, self.started, self.W, self.prev, self.prev_phi, out)
         self.started = True
         return out
 
@@ -151,8 +147,7 @@ class BatchNNSMC(BatchController):
         if not self.started:  # the first call differs (no previous step): Python makes it
             return None
         return _fast(kernels.LAW_NNSMC, (-c.K, c.phi, c.use_sign, c.dt, c.gamma, True),
-                     c.sc, c.pc, V1=c.scale, V2=c.w2, M2=c.centres,
-                     A=(self.W, _E2, _E2, self.prev_phi), B=(self.prev_s, self.prev_u, self.prev_gs, self.prev_pp, _E1))
+                     c.sc, c.pc, V1=c.scale, V2=c.w2, M2=c.centres, A=(self.W, self.prev, self.prev_phi))
 
 
 class BatchLQR(BatchController):
@@ -163,13 +158,12 @@ class BatchLQR(BatchController):
 
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))
-        kernels.lqr(c.gain, c.yd, c.e_max, y, v, th, w, c.u_max, c.q_arr, c.r, c.dt, self.cost, out, _NOSIG)
+        kernels.lqr(c.gain, c.yd, c.e_max, y, v, th, w, c.u_max, c.q_arr, c.r, c.dt, self.cost, out)
         return out
 
     def fast(self):
         c = self.scalar
-        return _fast(kernels.LAW_LQR, (c.yd, c.e_max, c.u_max, c.r, c.dt), V1=c.gain, V2=c.q_arr,
-                     B=(self.cost, _E1, _E1, _E1, _E1))
+        return _fast(kernels.LAW_LQR, (c.yd, c.e_max, c.u_max, c.r, c.dt), V1=c.gain, V2=c.q_arr, A=(self.cost,))
 
 
 class BatchSTSMC(BatchController):
@@ -180,13 +174,12 @@ class BatchSTSMC(BatchController):
 
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))
-        kernels.stsmc(c.sc, c.pc, y, v, th, w, *(trig or trig_of(th)), -c.k1, c.k2, c.dt, c.u_max, self.wint, out,
-                      _NOSIG)
+        kernels.stsmc(c.sc, c.pc, y, v, th, w, *(trig or trig_of(th)), -c.k1, c.k2, c.dt, c.u_max, self.wint, out)
         return out
 
     def fast(self):
         c = self.scalar
-        return _fast(kernels.LAW_STSMC, (-c.k1, c.k2, c.dt, c.u_max), c.sc, c.pc, B=(_E1, _E1, _E1, _E1, self.wint))
+        return _fast(kernels.LAW_STSMC, (-c.k1, c.k2, c.dt, c.u_max), c.sc, c.pc, A=(self.wint,))
 
 
 class BatchCompiledLaw(BatchController):
@@ -197,7 +190,7 @@ class BatchCompiledLaw(BatchController):
     def __init__(self, cfg: RunConfig, n: int) -> None:
         super().__init__(cfg, n)
         self.name = self.scalar.name
-        self.S = self.scalar.initial_state(n)  # a record array: repeated from its initial values
+        self.S = self.scalar.initial_state(n)  # a record per trial, at its initial values
 
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))

@@ -252,17 +252,17 @@ class BatchMujocoPlant:
         if fast is None or n == 0 or k_end <= k:
             return k, -1, None
         # the compiled loop indexes these without bounds checks (and without the GIL)
-        per_trial = (u, acc.prev[0], acc.late_start, *fast[7], *fast[8])
+        per_trial = (u, acc.prev[0], acc.late_start, *fast[7])
         if any(len(a) not in (0, n) for a in per_trial if a.ndim) or len(u) != n or len(acc.late_start) != n:
             raise RuntimeError(f"batched MuJoCo plant: per-trial arrays out of step with its {n} trials")
         unew = np.empty(n)
         bad = self._bad[:n]
-        kind, P, scv, pcv, V1, V2, M2, A, B = fast
+        kind, P, scv, pcv, V1, V2, M2, A = fast
         k1, how = run_steps(self._fns, self.mp, self.dp, self.ids, self.all, self.st, self.cq, self.qpos, self.qvel,
                             self.time, self.ctrl, self.when, self.disturbed, self.spec_in, self.spec_out,
                             self.last_time, bad,
                             k, k_end, control_every, self.dt, th_lim, rail, u, unew,
-                            kind, P, scv, pcv, V1, V2, M2, A, B,
+                            kind, P, scv, pcv, V1, V2, M2, A,
                             acc.rows, acc.yd, acc.band, acc.prev, acc.s1, acc.s2, acc.u_max, acc.u_prev2, acc.tv,
                             acc.theta_max, acc.late_max, acc.late_start, acc.last_out)
         acc.rows += k1 - k
