@@ -1,31 +1,32 @@
-"""Compiled per-step kernels of the batched sweep: one call per step does the work of every trial.
+"""The compiled core: every plant step, law, disturbance term and streaming metric, written once.
 
-Each kernel is a loop over the trials, compiled by numba (``cache=True``: the
-machine code is written once next to this file, later processes load it).
-Looping in compiled code replaces the ~100-150 numpy calls per step that the
-vectorised form needed (each ~1-2 µs whatever the batch size), which was the
-sweep's bound: per MuJoCo step of 256 trials the work between the steps fell
-from 230-310 µs to 60-120 µs of CPU on a quiet machine, nnsmc's 27-node network included
-(BENCHMARKS.md, docs/sweeps.md §9).
+Each piece is a numba function (``cache=True``: the machine code is written once
+next to this file, later processes load it), driven alike by a single run and a
+sweep:
 
-The arithmetic follows the scalar code (:func:`nnsmc.model.terms`,
-:func:`nnsmc.model.rk4_step`, :meth:`nnsmc.surface.Surface.equivalent`, the
-controllers) operation by operation, in the same association order, with
-numba's default (strict IEEE, no fast-math, no contraction into FMA), so a
-trial follows the same floating-point path as alone.  Two known differences
-remain, at the level of rounding: network outputs ``W·phi`` are summed node by
-node, where the scalar controllers call a BLAS dot product; and numpy's
-``exp`` (used by the scalar RBF code) and libm's may differ in the last bit.
-``sin`` and ``cos`` are libm's on both sides.
+* the plant: :func:`terms` (eq. 2-3), :func:`equivalent_control` (eq. 8),
+  :func:`scenario_accel` (eq. 14) and :func:`rk4_step`, a loop over any number of
+  trials; ``nnsmc run``'s analytic plant is that loop for one trial
+  (:mod:`nnsmc.plants.analytic`), and MuJoCo's disturbance callback calls
+  :func:`scenario_accel` too (:mod:`nnsmc.plants.mujoco_disturbance`);
+* each control law as one function of one trial (``_smc``, ``_iansmc``, ...),
+  inlined into its batched loop (``smc``, ...: a sweep) and into its one-trial
+  entry (``smc_one``, ...: the controller of ``nnsmc run``, which also gets the
+  signals), so a sweep trial and its single run compute the same forces;
+* the streaming metrics (:func:`confirm`) and the checks;
+* the MuJoCo plant's compiled loop (:func:`step_all`, :func:`law`,
+  :func:`run_steps`; :mod:`nnsmc.plants.mujoco_native` says how MuJoCo's own C
+  functions are reached): it is here, next to the laws it calls, because numba
+  checks a cached function's own file only when it decides whether the cache is stale.
 
-numpy semantics are kept where they matter for a bad value: ``sign(NaN)`` and
-the clips propagate NaN, so a non-finite force is caught by the engine as
-before.
-
-The last section is the MuJoCo plant's compiled loop (:func:`step_all`,
-:func:`law`, :func:`run_steps`; :mod:`nnsmc.plants.mujoco_native` says why): it
-is here, next to the laws it calls, because numba checks a cached function's
-own file only when it decides whether the cache is stale.
+Looping in compiled code replaced the ~100-150 numpy calls per step that the
+vectorised sweep needed (each ~1-2 µs whatever the batch size): per MuJoCo step
+of 256 trials the work between the steps fell from 230-310 µs to 60-120 µs of
+CPU (BENCHMARKS.md, docs/sweeps.md §9).  The arithmetic is numba's default
+(strict IEEE, no fast-math, no contraction into FMA); ``sin``, ``cos`` and ``exp``
+are libm's.  numpy semantics are kept where they matter for a bad value:
+``x / 0`` gives inf or NaN (``error_model="numpy"``), ``sign(NaN)`` and the clips
+propagate NaN, so a non-finite force is caught by the loop.
 """
 
 from __future__ import annotations
