@@ -92,14 +92,11 @@ def test_disturbances_match_the_mujoco_plant(make_env, scen):
     """One disturbance semantics (issue 12): the environment and nnsmc's MuJoCo plant share the compiled
     callback and its stage times, so the same closed loop (smc-sat at 1 ms, mass x1.2, exact paper
     start) follows ``nnsmc run``'s trajectory bit for bit, disturbed or not."""
-    for tol in (0.0,):
-        env = make_env(scen, mass_scale=1.2, control_timestep=0.001, spread=(0.0, 0.0), random=0)
-        res = dmc_env.run_controller(env, "smc-sat")
-        ref = nnsmc.run(nnsmc.resolve(plant="mujoco", controller="smc-sat", scenario=scen,
-                                      run_values={"mass_scale": 1.2, "duration": 10}))
-        d = np.max(np.abs(res.states - ref.x), axis=0)
-        assert d[0] <= tol and d[2] <= tol, d
-        assert np.all(d <= 10 * tol), d
+    env = make_env(scen, mass_scale=1.2, control_timestep=0.001, spread=(0.0, 0.0), random=0)
+    res = dmc_env.run_controller(env, "smc-sat")
+    ref = nnsmc.run(nnsmc.resolve(plant="mujoco", controller="smc-sat", scenario=scen,
+                                  run_values={"mass_scale": 1.2, "duration": 10}))
+    assert np.array_equal(res.states, ref.x)
 
 
 def test_refuses_a_control_step_that_is_not_a_multiple(make_env):

@@ -188,7 +188,32 @@ def test_disturbance_enters_qacc_exactly():
             # 1e-9 relative (as the dynamics check), with a 1e-9 floor for tiny accelerations.
             np.testing.assert_allclose(data.qacc, [f1 + b1 * 10 * u + a_y, f2 + b2 * 10 * u + a_th],
                                        rtol=1e-9, atol=1e-9)
-    assert mujoco.get_mjcb_passive() is None  # close() removed the process-wide callback
+    from nnsmc.plants import mujoco_disturbance
+
+    assert mujoco_disturbance.installed()  # the compiled callback holds libmujoco's slot
+    assert mujoco.get_mjcb_passive() is None  # and no Python callback was left behind
+
+
+def test_the_callback_leaves_a_data_without_its_marker_alone():
+    # the callback is process-wide: a data whose userdata lacks the marker (another model, a reset
+    # data) must step exactly as with no callback at all
+    from nnsmc.plants import mujoco_disturbance
+
+    mujoco_disturbance.ensure_installed()
+    model = build_model(PAPER)
+    runs = []
+    slot = mujoco_disturbance._global()
+    ours = slot.value
+    for installed in (True, False):
+        slot.value = ours if installed else None
+        data = mujoco.MjData(model)
+        data.qpos[:] = (0.0, 0.1)
+        for k in range(300):
+            data.ctrl[0] = 5.0 * math.sin(2.0 * k * DT)
+            mujoco.mj_step(model, data)
+        runs.append((data.qpos.copy(), data.qvel.copy()))
+    slot.value = ours
+    assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
 
 
 def test_perturbed_plants_share_the_callback_each_with_its_own_scenario():

@@ -274,3 +274,18 @@ def test_compiled_law_rules_are_checked():
         compiled_law("bad-law-1", params={"yd": Param(1.0, "chosen", "x")})
     with pytest.raises(InputError, match="numbers only"):
         compiled_law("bad-law-2", params={"mode": Param("a", "chosen", "x", kind="str")})
+
+
+def test_a_law_numba_cannot_compile_is_one_line_of_bad_input(tmp_path):
+    (tmp_path / "bad_law.py").write_text(textwrap.dedent('''
+        from nnsmc.laws import compiled_law
+
+        @compiled_law("plugin-bad-law", params={})
+        def bad(t, x, p, s):
+            return {"not": "a number"}[0]
+    '''))
+    r = nnsmc_cli(tmp_path, "run", "--plugin", "bad_law.py", "--controller", "plugin-bad-law", "--duration", "0.1",
+                  "--out", "run")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and "does not compile in numba's nopython mode" in lines[0], r.stderr

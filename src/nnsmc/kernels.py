@@ -287,27 +287,36 @@ def smc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max):
 
 @njit(inline="always", **_JIT)
 def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
-            W, m, sigma, phi_now, dm, ds):
-    """eq. 18-22 with the explicit-Euler adaptation of eq. 29 for one trial; ``W``, ``m``, ``sigma`` (k,)
-    in place (``phi_now``, ``dm``, ``ds``: scratch).  Returns ``(u, S, ueq, usw, psi_bar)``."""
-    k = W.shape[0]
+            W, m, sigma, i, phi_now):
+    """eq. 18-22 with the explicit-Euler adaptation of eq. 29 for trial ``i``: row ``i`` of ``W``, ``m``,
+    ``sigma`` (N, k) in place (``phi_now``: scratch).  Returns ``(u, S, ueq, usw, psi_bar)``.
+
+    The activations and gradients are those of :func:`rbf_scalar` (eq. 15, 24-25), computed in place.
+    """
+    k = W.shape[1]
     s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                                     y, v, th, w, sn, cs)
-    rbf_scalar(s, m, sigma, phi_now, dm, ds)
-    psi = W[0] * phi_now[0]
-    for j in range(1, k):
-        psi = psi + W[j] * phi_now[j]
+    psi = 0.0
+    for j in range(k):
+        diff = s - m[i, j]
+        p = math.exp(-diff * diff / (sigma[i, j] * sigma[i, j]))
+        phi_now[j] = p
+        psi = W[i, j] * p if j == 0 else psi + W[i, j] * p
     sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
     usw = neg_eta * sw / gs
     u = ueq - psi / gs + usw
     g = sign_dt * s
     for j in range(k):  # every update from the old W, m, sigma
-        wold = W[j]
-        W[j] = wold + g * eta1 * phi_now[j]
+        diff = s - m[i, j]
+        sg = sigma[i, j]
+        w2 = sg * sg
+        p = phi_now[j]
+        wold = W[i, j]
+        W[i, j] = wold + g * eta1 * p
         if eta2 != 0.0:
-            m[j] = m[j] + g * eta2 * wold * dm[j]
+            m[i, j] = m[i, j] + g * eta2 * wold * (p * 2.0 * diff / w2)
         if eta3 != 0.0:
-            sigma[j] = _max(sigma[j] + g * eta3 * wold * ds[j], sigma_min)
+            sigma[i, j] = _max(sg + g * eta3 * wold * (p * 2.0 * diff * diff / (w2 * sg)), sigma_min)
     return _clip(u, -u_max, u_max), s, ueq, usw, psi
 
 
@@ -315,39 +324,37 @@ def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, et
 def iansmc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
            W, m, sigma, out):
     """:func:`_iansmc` of every trial; ``W``, ``m``, ``sigma`` (N, k), a row per trial."""
-    k = W.shape[1]
-    phi_now, dm, ds = np.empty(k), np.empty(k), np.empty(k)
+    phi_now = np.empty(W.shape[1])
     for i in range(y.shape[0]):
         out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max, eta1, eta2,
-                         eta3, sign_dt, sigma_min, W[i], m[i], sigma[i], phi_now, dm, ds)[0]
+                         eta3, sign_dt, sigma_min, W, m, sigma, i, phi_now)[0]
 
 
 @njit(**_JIT)
 def iansmc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
                W, m, sigma):
-    """:func:`_iansmc` of one trial (``W``, ``m``, ``sigma`` (k,)); its signals add the network before
+    """:func:`_iansmc` of one trial (``W``, ``m``, ``sigma`` (1, k)); its signals add the network before
     its update: ``|W|``, mean ``m``, mean ``sigma``."""
-    k = W.shape[0]
+    k = W.shape[1]
     ww, ms, ss = 0.0, 0.0, 0.0
     for j in range(k):
-        ww = ww + W[j] * W[j]
-        ms = ms + m[j]
-        ss = ss + sigma[j]
-    phi_now, dm, ds = np.empty(k), np.empty(k), np.empty(k)
+        ww = ww + W[0, j] * W[0, j]
+        ms = ms + m[0, j]
+        ss = ss + sigma[0, j]
     u, s, ueq, usw, psi = _iansmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max,
-                                  eta1, eta2, eta3, sign_dt, sigma_min, W, m, sigma, phi_now, dm, ds)
+                                  eta1, eta2, eta3, sign_dt, sigma_min, W, m, sigma, 0, np.empty(k))
     return u, s, ueq, usw, psi, math.sqrt(ww), ms / k, ss / k
 
 
 @njit(inline="always", **_JIT)
 def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
-           W, prev, prev_phi, phi_now):
-    """eq. 32-36 with the NLMS rule of docs/design.md §6 for one trial; ``W``, ``prev_phi`` (k,) and
-    ``prev = (S, u, g_S, phi·phi)`` of the previous step (4,) in place (``phi_now``: scratch).
+           W, prev, prev_phi, i, phi_now):
+    """eq. 32-36 with the NLMS rule of docs/design.md §6 for trial ``i``: row ``i`` of ``W``, ``prev_phi``
+    (N, k) and ``prev`` (N, 4: ``S, u, g_S, phi·phi`` of the previous step) in place (``phi_now``: scratch).
 
     Returns ``(u, S, ueq, ueq_nn, usw)``: ``ueq`` is the nominal model's, never applied.
     """
-    k = W.shape[0]
+    k = W.shape[1]
     s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                                     y, v, th, w, sn, cs)
     z0, z1, z2 = v * scale[0], th * scale[1], w * scale[2]
@@ -360,22 +367,22 @@ def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, 
     sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
     usw = neg_K * sw * sgn
     if started:
-        target = prev[1] - (s - prev[0]) / (dt * prev[2])
-        acc = W[0] * prev_phi[0]
+        target = prev[i, 1] - (s - prev[i, 0]) / (dt * prev[i, 2])
+        acc = W[i, 0] * prev_phi[i, 0]
         for j in range(1, k):
-            acc = acc + W[j] * prev_phi[j]
-        gain = gamma * (target - acc) / (prev[3] + 1e-9)
+            acc = acc + W[i, j] * prev_phi[i, j]
+        gain = gamma * (target - acc) / (prev[i, 3] + 1e-9)
         for j in range(k):
-            W[j] = W[j] + gain * prev_phi[j]
-    acc = W[0] * phi_now[0]
+            W[i, j] = W[i, j] + gain * prev_phi[i, j]
+    acc = W[i, 0] * phi_now[0]
     pp = phi_now[0] * phi_now[0]
     for j in range(1, k):
-        acc = acc + W[j] * phi_now[j]
+        acc = acc + W[i, j] * phi_now[j]
         pp = pp + phi_now[j] * phi_now[j]
     u = acc + usw
-    prev[0], prev[1], prev[2], prev[3] = s, u, gs, pp
+    prev[i, 0], prev[i, 1], prev[i, 2], prev[i, 3] = s, u, gs, pp
     for j in range(k):
-        prev_phi[j] = phi_now[j]
+        prev_phi[i, j] = phi_now[j]
     return u, s, ueq, acc, usw
 
 
@@ -386,57 +393,58 @@ def nnsmc(sc, pc, y, v, th, w, S, C, neg_K, phi, use_sign, dt, gamma, scale, cen
     phi_now = np.empty(W.shape[1])
     for i in range(y.shape[0]):
         out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_K, phi, use_sign, dt, gamma, scale,
-                        centres, w2, started, W[i], prev[i], prev_phi[i], phi_now)[0]
+                        centres, w2, started, W, prev, prev_phi, i, phi_now)[0]
 
 
 @njit(**_JIT)
 def nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started, W, prev, prev_phi):
-    """:func:`_nnsmc` of one trial; its signals add ``|W|`` after the update."""
+    """:func:`_nnsmc` of one trial (``W``, ``prev_phi`` (1, k), ``prev`` (1, 4)); its signals add ``|W|``
+    after the update."""
     u, s, ueq, acc, usw = _nnsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_K, phi, use_sign, dt, gamma,
-                                 scale, centres, w2, started, W, prev, prev_phi, np.empty(W.shape[0]))
+                                 scale, centres, w2, started, W, prev, prev_phi, 0, np.empty(W.shape[1]))
     ww = 0.0
-    for j in range(W.shape[0]):
-        ww = ww + W[j] * W[j]
+    for j in range(W.shape[1]):
+        ww = ww + W[0, j] * W[0, j]
     return u, s, ueq, acc, usw, math.sqrt(ww)
 
 
 @njit(inline="always", **_JIT)
-def _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost):
+def _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, i):
     """``u = -K e`` with the position error clipped to ``e_max`` (inf: none), and the running cost
-    ``cost[0] += dt/2 (e' Q e + r u^2)`` of one trial; returns ``(u, cost, u_raw)``."""
+    ``cost[i, 0] += dt/2 (e' Q e + r u^2)`` of trial ``i``; returns ``(u, cost, u_raw)``."""
     e0 = y - yd
     ec = _clip(e0, -e_max, e_max)
     u_raw = -(K[0] * ec + K[1] * v + K[2] * th + K[3] * w)
     u = _clip(u_raw, -u_max, u_max)
-    cost[0] = cost[0] + 0.5 * dt * (q[0] * e0 * e0 + q[1] * v * v + q[2] * th * th + q[3] * w * w + r * u * u)
-    return u, cost[0], u_raw
+    cost[i, 0] = cost[i, 0] + 0.5 * dt * (q[0] * e0 * e0 + q[1] * v * v + q[2] * th * th + q[3] * w * w + r * u * u)
+    return u, cost[i, 0], u_raw
 
 
 @njit(**_JIT)
 def lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, out):
     """:func:`_lqr` of every trial; ``cost`` (N, 1)."""
     for i in range(y.shape[0]):
-        out[i] = _lqr(K, yd, e_max, y[i], v[i], th[i], w[i], u_max, q, r, dt, cost[i])[0]
+        out[i] = _lqr(K, yd, e_max, y[i], v[i], th[i], w[i], u_max, q, r, dt, cost, i)[0]
 
 
 @njit(**_JIT)
 def lqr_one(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost):
-    """:func:`_lqr` of one trial (``cost`` (1,))."""
-    return _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost)
+    """:func:`_lqr` of one trial (``cost`` (1, 1))."""
+    return _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, 0)
 
 
 @njit(inline="always", **_JIT)
-def _stsmc(sc, pc, y, v, th, w, sn, cs, neg_k1, k2, dt, u_max, wint):
-    """Super-twisting on the hierarchical surface for one trial; the integrator ``wint[0]`` in place
+def _stsmc(sc, pc, y, v, th, w, sn, cs, neg_k1, k2, dt, u_max, wint, i):
+    """Super-twisting on the hierarchical surface for trial ``i``; the integrator ``wint[i, 0]`` in place
     (held while the force is limited).  Returns ``(u, S, ueq, w, u_raw)`` (``w`` before its update)."""
     s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
                                     y, v, th, w, sn, cs)
     sg = _sign(s)
-    wi = wint[0]
+    wi = wint[i, 0]
     u_raw = ueq + (neg_k1 * math.sqrt(abs(s)) * sg + wi) / gs
     u = _clip(u_raw, -u_max, u_max)
     if u == u_raw:
-        wint[0] = wi - k2 * sg * dt
+        wint[i, 0] = wi - k2 * sg * dt
     return u, s, ueq, wi, u_raw
 
 
@@ -444,13 +452,13 @@ def _stsmc(sc, pc, y, v, th, w, sn, cs, neg_k1, k2, dt, u_max, wint):
 def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out):
     """:func:`_stsmc` of every trial; ``wint`` (N, 1)."""
     for i in range(y.shape[0]):
-        out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, wint[i])[0]
+        out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, wint, i)[0]
 
 
 @njit(**_JIT)
 def stsmc_one(sc, pc, y, v, th, w, neg_k1, k2, dt, u_max, wint):
-    """:func:`_stsmc` of one trial (``wint`` (1,))."""
-    return _stsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_k1, k2, dt, u_max, wint)
+    """:func:`_stsmc` of one trial (``wint`` (1, 1))."""
+    return _stsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_k1, k2, dt, u_max, wint, 0)
 
 
 # --- streaming metrics ---------------------------------------------------------------------

@@ -76,6 +76,21 @@ def _batch_kernel(law: Callable) -> Callable:
     return batch
 
 
+def run_kernel(ctrl: "CompiledLawController", *args: Any) -> None:
+    """``ctrl.batch_kernel(*args)``; a law numba cannot compile is bad input, said in one line."""
+    try:
+        ctrl.batch_kernel(*args)
+    except Exception as exc:
+        from numba.core.errors import NumbaError
+
+        if not isinstance(exc, NumbaError):
+            raise
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip() and not ln.startswith(("Failed in", "During"))]
+        first = (lines[0] if lines else type(exc).__name__).split(' %"')[0].rstrip(": ")  # no LLVM IR in a message
+        raise InputError(f"compiled law {ctrl.name!r} ({type(ctrl).law.__qualname__}) does not compile in numba's "
+                         f"nopython mode: {first}") from None
+
+
 class CompiledLawController(Controller):
     """A controller whose law is a compiled function (:func:`compiled_law`); one trial of its kernel."""
 
@@ -89,6 +104,15 @@ class CompiledLawController(Controller):
         self.S = self.initial_state(1)
         self._x = tuple(np.zeros(1) for _ in range(4))
         self._out = np.zeros(1)
+        # compile now, on scratch state: a law numba cannot compile fails before any file is written
+        # (numba's warnings about the law's own types would only precede that one-line error)
+        import warnings
+
+        from numba.core.errors import NumbaWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NumbaWarning)
+            run_kernel(self, 0.0, *self._x, self.P, self.initial_state(1), self._out)
 
     @classmethod
     def param_record(cls, params: dict[str, Any], nominal: CartPoleParams, dt: float, yd: float) -> np.ndarray:
@@ -117,7 +141,7 @@ class CompiledLawController(Controller):
     def __call__(self, t: float, x: State) -> float:
         y, v, th, w = self._x
         y[0], v[0], th[0], w[0] = x
-        self.batch_kernel(float(t), y, v, th, w, self.P, self.S, self._out)
+        run_kernel(self, float(t), y, v, th, w, self.P, self.S, self._out)
         if self.STATE:
             self.signals = tuple(float(self.S[k][0]) for k in self.STATE)
         return float(self._out[0])

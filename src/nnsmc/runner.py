@@ -230,10 +230,16 @@ def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:
         rng=np.random.default_rng(cfg.run["seed"].value),
     )
     result.config = cfg
-    # What only the plant or the controller knows (MuJoCo contacts, actuator saturation,
-    # a swing-up's hand-over) is added to the finished run by their ``annotate(result)``.
+    return annotate(result, plant, controller)
+
+
+def annotate(result: RunResult, plant: Plant, controller: Controller) -> RunResult:
+    """Add what only the plant or the controller knows to a finished run, through their ``annotate(result)``.
+
+    MuJoCo contacts and actuator saturation; a swing-up's hand-over and its own failure rules.
+    """
     for part in (plant, controller):
-        annotate = getattr(part, "annotate", None)
-        if annotate is not None:
-            annotate(result)
+        hook = getattr(part, "annotate", None)
+        if hook is not None:
+            hook(result)
     return result

@@ -6,12 +6,16 @@ The disturbances are accelerations added to the state equations (eq. 14)::
     ẍ4 += d2_amp · sin(d2_omega t + d2_phase) + fu2_gain · x3 cos x2
 
 ``matched`` sets ``d1 = 0.2`` and ``d2 = 0.7 sin(π t / 12)``; ``unmatched``
-adds ``Δfu1 = 0.22 x1 cos x1`` and ``Δfu2 = 1.2 x3 cos x2``.  Both plants call
-:meth:`Scenario.accel` at every integrator stage, so they see the same thing.
+adds ``Δfu1 = 0.22 x1 cos x1`` and ``Δfu2 = 1.2 x3 cos x2``.  The terms are
+computed once, by :func:`nnsmc.kernels.scenario_accel`, which both plants call at
+every integrator stage (the analytic RK4, MuJoCo's disturbance callback), so they
+see the same thing.
 
 A *push* is a horizontal force ``push_force`` [N] on the cart or on the bob
 during ``[push_time, push_time + push_duration)``; it enters both plants as the
-generalised force of :meth:`Scenario.push` (on the bob: ``(F, F l cos θ)``).
+generalised force ``(F, 0)`` on the cart, ``(F, F L cos θ)`` on the bob (a horizontal
+force at the bob does virtual work ``F d(y + L sin θ)``), which :func:`nnsmc.kernels.rk4_step`
+and MuJoCo's disturbance callback add.
 Mass error is not part of a scenario (see ``mass_scale``); sensor and actuator
 faults are in :mod:`nnsmc.faults`.
 """
@@ -62,22 +66,16 @@ class Scenario:
         """True when the acceleration terms of eq. 14 are non-zero."""
         return any((self.d1, self.d2_amp, self.fu1_gain, self.fu2_gain))
 
-    def push(self, t: float, theta: float, lever: float) -> tuple[float, float]:
-        """Generalised force ``(Q_y, Q_theta)`` of the push at time ``t``.
-
-        ``lever`` is the hinge-to-bob distance; a horizontal force F at the bob
-        does virtual work ``F d(y + lever sin θ)``, so ``Q = (F, F lever cos θ)``.
-        """
-        if not (self.push_time <= t < self.push_time + self.push_duration):
-            return 0.0, 0.0
-        f = self.push_force
-        return (f, f * lever * math.cos(theta)) if self.push_at == "bob" else (f, 0.0)
-
     def accel(self, t: float, y: float, y_dot: float, theta: float, theta_dot: float) -> tuple[float, float]:
-        """Extra accelerations ``(a_y, a_theta)`` on ẍ2 and ẍ4 at time ``t`` and state ``x``."""
-        a_y = self.d1 + self.fu1_gain * y * math.cos(y)
-        a_th = self.d2_amp * math.sin(self.d2_omega * t + self.d2_phase) + self.fu2_gain * theta * math.cos(y_dot)
-        return a_y, a_th
+        """Extra accelerations ``(a_y, a_theta)`` on ẍ2 and ẍ4 at time ``t`` and state ``x``.
+
+        The compiled :func:`nnsmc.kernels.scenario_accel`, the terms both plants add at every stage.
+        """
+        from . import kernels
+
+        return kernels.scenario_accel(self.d1, self.d2_amp, self.d2_omega, self.d2_phase, self.fu1_gain,
+                                      self.fu2_gain, float(t), float(y), float(y_dot), float(theta),
+                                      self.fu1_gain != 0.0, self.d2_amp != 0.0, self.fu2_gain != 0.0)
 
     def with_values(self, **values: float) -> "Scenario":
         return replace(self, **values)

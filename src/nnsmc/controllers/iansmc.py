@@ -62,13 +62,13 @@ class IANSMC(HierarchicalSMC):
         self.reset()
 
     def reset(self) -> None:
-        """The network's initial weights, centres and widths, each (k,): the compiled law's state."""
+        """The network's initial weights, centres and widths, each (1, k): one trial of the compiled law's state."""
         self.limit.reset()
         k = int(self.p["rbf_nodes"])
         span = float(self.p["rbf_span"])
-        self.W = np.full(k, float(self.p["rbf_w0"]))
-        self.m = np.linspace(-span, span, k) if k > 1 else np.zeros(1)
-        self.sigma = np.full(k, float(self.p["rbf_width"]))
+        self.W = np.full((1, k), float(self.p["rbf_w0"]))
+        self.m = (np.linspace(-span, span, k) if k > 1 else np.zeros(1))[None, :].copy()
+        self.sigma = np.full((1, k), float(self.p["rbf_width"]))
 
     def __call__(self, t: float, x: State) -> float:
         u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max,

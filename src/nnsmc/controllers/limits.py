@@ -51,7 +51,10 @@ class ForceLimit:
         return math.inf if self.u_max is None else self.u_max
 
     def note(self, u: float) -> float:
-        """Count a force the compiled law has already clipped; returns it."""
+        """Count a force the compiled law has already clipped (``|u| = u_max``); returns it.
+
+        A force the law gave exactly at the limit counts as clipped too (it cannot be told apart).
+        """
         self.steps += 1
         if self.u_max is not None and abs(u) == self.u_max:
             self.clipped += 1

@@ -146,7 +146,7 @@ class LQR(Controller):
         self.reset()
 
     def reset(self) -> None:
-        self.cost = np.zeros(1)  # the running cost: the compiled law's state
+        self.cost = np.zeros((1, 1))  # the running cost: one trial of the compiled law's state
         self.limit.reset()
 
     def closed_loop(self) -> np.ndarray:

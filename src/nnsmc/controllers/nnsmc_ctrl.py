@@ -82,12 +82,12 @@ class NNSMC(Controller):
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
 
     def reset(self) -> None:
-        """No weights, no previous step: the compiled law's state."""
+        """No weights, no previous step: one trial (first axis) of the compiled law's state."""
         k = len(self.centres)
-        self.W = np.zeros(k)
+        self.W = np.zeros((1, k))
         self.started = False  # the first call has no previous step to learn from
-        self.prev = np.zeros(4)  # S, u, g_S, phi.phi of the previous step
-        self.prev_phi = np.zeros(k)
+        self.prev = np.zeros((1, 4))  # S, u, g_S, phi.phi of the previous step
+        self.prev_phi = np.zeros((1, k))
 
     def __call__(self, t: float, x: State) -> float:
         u, *sig = kernels.nnsmc_one(self.sc, self.pc, *x, -self.K, self.phi, self.use_sign, self.dt, self.gamma,

@@ -85,7 +85,7 @@ class SuperTwistingSMC(Controller):
         self.reset()
 
     def reset(self) -> None:
-        self.wint = np.zeros(1)  # the integrator w: the compiled law's state
+        self.wint = np.zeros((1, 1))  # the integrator w: one trial of the compiled law's state
         self.limit.reset()
 
     def surface(self) -> dict[str, float]:

@@ -4,7 +4,7 @@
 :class:`AnalyticPlant`, the plant of ``nnsmc run``, is the same class for one trial, so a
 sweep trial and its single run step the same machine code (the tests compare them bit for
 bit).  Each trial has its own true parameters and scenario: the disturbance terms of eq. 14
-and a push, whose generalised force ``Q`` (:meth:`nnsmc.scenarios.Scenario.push`) enters as
+and a push, whose generalised force ``Q`` (:mod:`nnsmc.scenarios`) enters as
 the accelerations ``M(q)^-1 Q``.  A term whose gain is zero in every trial is skipped
 (adding an exact zero changes nothing for a finite state).  ``integrator = "euler"``
 (the integrator comparison of ``nnsmc crosscheck`` only) steps :func:`nnsmc.model.euler_step`.

@@ -9,7 +9,7 @@ writes the generalised force
     qfrc_applied = M(q) (a_y, a_theta) + Q_push
 
 of the stage (``mj_mulM``; a push as its own generalised force, as
-:meth:`nnsmc.scenarios.Scenario.push` defines it), which MuJoCo then adds to
+:mod:`nnsmc.scenarios` defines it), which MuJoCo then adds to
 the stage's accelerations.  The terms are :func:`nnsmc.kernels.scenario_accel`,
 the same compiled function the batched analytic plant calls.
 
@@ -61,7 +61,8 @@ class Slot:
 N_USERDATA = 18
 MAGIC = 1.2061981e7  # not a value a model's own userdata is likely to hold
 
-_MAX_NV = 64  # the callback's stack buffers; a model with more dofs is refused when it is built
+# the callback's stack buffers (check_model refuses a model that does not fit; the callback checks again)
+_MAX_NV, _MAX_STATE, _MAX_USERDATA = 64, 129, 256
 
 _CALLBACK: Any = None
 _LOCK = threading.Lock()
@@ -79,7 +80,7 @@ def userdata(scenario: Scenario, lever: float, mapping: tuple[float, float, int,
     u[Slot.FU1], u[Slot.FU2] = scenario.fu1_gain, scenario.fu2_gain
     u[Slot.PUSH_FORCE] = scenario.push_force
     u[Slot.PUSH_START] = scenario.push_time
-    u[Slot.PUSH_END] = scenario.push_time + scenario.push_duration  # Scenario.push's own sum
+    u[Slot.PUSH_END] = scenario.push_time + scenario.push_duration  # as plants.analytic.plant_matrix sums it
     u[Slot.PUSH_BOB] = 1.0 if scenario.push_at == "bob" else 0.0
     u[Slot.LEVER] = float(lever)
     sign, up, sq, hq, sd, hd = mapping
@@ -89,11 +90,13 @@ def userdata(scenario: Scenario, lever: float, mapping: tuple[float, float, int,
 
 
 def check_model(model: Any, what: str) -> None:
-    """A model the callback can disturb: room for the parameters and at most ``_MAX_NV`` dofs."""
-    if model.nuserdata < N_USERDATA:
-        raise InputError(f"{what}: nuserdata = {model.nuserdata} < {N_USERDATA}, too small for the disturbances")
-    if model.nv > _MAX_NV:
-        raise InputError(f"{what}: {model.nv} dofs; the disturbance callback handles at most {_MAX_NV}")
+    """A model the callback can disturb: its ``userdata`` and state fit the callback's stack buffers."""
+    if not N_USERDATA <= model.nuserdata <= _MAX_USERDATA:
+        raise InputError(f"{what}: nuserdata = {model.nuserdata}; the disturbances need {N_USERDATA} to "
+                         f"{_MAX_USERDATA}")
+    if model.nv > _MAX_NV or 1 + model.nq + model.nv > _MAX_STATE:
+        raise InputError(f"{what}: nq = {model.nq}, nv = {model.nv}; the disturbance callback handles at most "
+                         f"{_MAX_NV} dofs and 1 + nq + nv <= {_MAX_STATE}")
 
 
 def _compile() -> Any:
@@ -179,7 +182,7 @@ def _compile() -> Any:
         nq = size_of(state_size, mi, qpos_bit)
         ns = size_of(state_size, mi, tqv)
         nv = ns - 1 - nq
-        if nv > max_nv or nv < 1:
+        if nv > max_nv or nv < 1 or ns > 129:
             return
         st_p = stack(129)
         native_call4(get_state, mi, di, as_int(st_p), tqv)

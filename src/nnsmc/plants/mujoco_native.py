@@ -5,7 +5,7 @@ per trial (made by ``mj_makeData``: no Python wrapper, which cost ~0.8 ms a
 trial to build) and steps it by calling ``mj_step`` of the very ``libmujoco``
 the ``mujoco`` package loaded, through its address.  Two pieces:
 
-* :func:`~nnsmc.kernels.step_all` writes every active trial's force (and held disturbance)
+* :func:`~nnsmc.kernels.step_all` writes every active trial's force (and, disturbed, its time ``k dt``)
   with ``mj_setState``, calls ``mj_step`` and reads the new state back with
   ``mj_getState``; the data are never reset or restored between steps, so the
   trajectory is ``nnsmc run``'s, bit for bit (the tests compare them);
@@ -20,7 +20,7 @@ of a group the Python loop cost 60-120 µs whatever the group's size, so the
 groups had to be large (128 trials per thread), and 128 models and datas do
 not stay in the core's cache from one step to the next: ``mj_step`` then cost
 7-14 % more than in ``mujoco.rollout``, which steps one model many times.
-Without Python between the steps a group can be small (:data:`GROUP_SIZE`
+Without Python between the steps a group can be small (:data:`nnsmc.sweep.engine.GROUP_SIZE`
 trials), stays in cache, and the groups share the threads from one queue, so a
 core slowed by other load no longer holds the others up (docs/sweeps.md §9).
 

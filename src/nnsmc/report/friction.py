@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ..outputs import write_figure  # noqa: E402
+from ..outputs import write_figure
 
 CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc")
 DURATION = 15.0

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..outputs import write_figure  # noqa: E402
+from ..outputs import write_figure
 
 from ..controllers.swingup import UPRIGHT_TOL
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import kernels
 from ..config import RunConfig
+from ..laws import run_kernel
 from ..runner import make_controller
 from ..plants.analytic import trig_of
 
@@ -39,8 +40,8 @@ def _fast(kind: int, params, sc: Arr = _E1, pc: Arr = _E1, V1: Arr = _E1, V2: Ar
 
 
 def _per_trial(a: Arr, n: int) -> Arr:
-    """The scalar controller's state ``a`` (its law's state for one trial) repeated for ``n`` trials."""
-    return np.repeat(np.asarray(a)[None, ...], n, axis=0)
+    """The scalar controller's state ``a`` (its law's state for one trial, first axis 1) for ``n`` trials."""
+    return np.repeat(np.asarray(a), n, axis=0)
 
 
 class BatchController:
@@ -194,7 +195,7 @@ class BatchCompiledLaw(BatchController):
 
     def __call__(self, t, y, v, th, w, trig=None):
         c, out = self.scalar, np.empty(len(y))
-        c.batch_kernel(float(t), y, v, th, w, c.P, self.S, out)  # the single run's parameter record
+        run_kernel(c, float(t), y, v, th, w, c.P, self.S, out)  # the single run's parameter record
         return out
 
 

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import RunFailed
 from ..metrics import METRIC_KEYS
-from ..runner import RunResult, make_controller, simulate
+from ..runner import RunResult, annotate, make_controller, simulate
 from .batch_controllers import compiled_law_of, make_batch_controller
 from ..plants.analytic import BatchAnalyticPlant, trig_of
 from ..kernels import all_finite, state_ok
@@ -200,8 +200,10 @@ def single_trial(spec: SweepSpec, controller: str, trial: Trial) -> RunResult:
         from ..plants.analytic import AnalyticPlant
 
         plant = AnalyticPlant(trial.params, trial.scenario, dt)
-    return simulate(plant, make_controller(cfg), trial.x0, cfg.n_steps, dt=dt, yd=spec.run["yd"],
-                    theta_limit=spec.run["theta_limit"], rail=spec.run["rail"], control_every=cfg.control_every)
+    ctrl = make_controller(cfg)
+    result = simulate(plant, ctrl, trial.x0, cfg.n_steps, dt=dt, yd=spec.run["yd"],
+                      theta_limit=spec.run["theta_limit"], rail=spec.run["rail"], control_every=cfg.control_every)
+    return annotate(result, plant, ctrl)  # as nnsmc run: a swing-up's own failure rules, for one
 
 
 def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
