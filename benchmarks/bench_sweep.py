@@ -122,7 +122,7 @@ def cpu_split(spec, controller: str, steps: int = 1000) -> tuple[float, float]:
     from nnsmc.sweep.engine import make_batch_plant, simulate_batch
     from nnsmc.kernels import step_all
     from nnsmc.sweep.engine import GROUP_SIZE
-    from nnsmc.sweep.streaming import late_start_row
+    from nnsmc.metrics import late_start_row
 
     trials = [spec.trial(i) for i in range(spec.n)]
     groups = np.array_split(np.arange(spec.n), -(-spec.n // GROUP_SIZE))

@@ -242,10 +242,8 @@ def test_compiled_law_in_a_batched_sweep_equals_its_single_runs(plugin_dir):
     assert isinstance(make_batch_controller(spec.configs["plugin-law"], 2), BatchCompiledLaw)
     for tr, b in zip(trials, run_trials(spec, "plugin-law", trials)):
         s = single_trial(spec, "plugin-law", tr).metrics
-        for k in ("y_err_final", "theta_max", "u_max", "diverged"):
-            assert b[k] == s[k], k  # taken from the states and forces: the very same bits
-        for k in ("iae_y", "ise_theta", "effort", "chattering"):
-            assert b[k] == pytest.approx(s[k], rel=1e-12), k  # sums: streaming vs numpy's order
+        for k in ("y_err_final", "theta_max", "u_max", "diverged", "iae_y", "ise_theta", "effort", "chattering"):
+            assert b[k] == s[k], k  # the same kernels and the same metric accumulators: the very same bits
 
     # the trajectory itself, bit for bit: the batch of 5 and the single runs of the same kernel
     plant = BatchAnalyticPlant([t.params for t in trials], [t.scenario for t in trials],

@@ -32,7 +32,7 @@ from nnsmc.sweep.engine import single_trial
 from nnsmc.sweep.replay import max_relative_difference
 from nnsmc.sweep.report import wilson
 from nnsmc.sweep.spec import load_spec, param_rng, run_seed
-from nnsmc.sweep.streaming import Accumulators, late_start_row
+from nnsmc.metrics import Accumulators, late_start_row
 
 ALL = ("smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc")
 RANDOM = ['randomize.M={dist="uniform",low=16.0,high=24.0}', 'randomize.m={dist="uniform",low=1.44,high=2.16}',
@@ -185,10 +185,13 @@ def _assert_close(batch: dict, single: dict, rtol: float) -> None:
 
 @pytest.mark.parametrize("controller", ALL)
 def test_analytic_batch_equals_single_runs(controller):
+    # one plant step, one law, one set of metric accumulators: a sweep trial is its single run, bit for bit
     spec = _random_spec("analytic", "unmatched", 3.0, (controller,))
     trials = [spec.trial(i) for i in range(spec.n)]
     for tr, b in zip(trials, run_trials(spec, controller, trials)):
-        _assert_close(b, single_trial(spec, controller, tr).metrics, 1e-12)
+        single = single_trial(spec, controller, tr).metrics
+        assert {k: b[k] for k in METRIC_KEYS} == {k: single[k] for k in METRIC_KEYS}
+        assert b["reason"] == single["reason"]
 
 
 def _batch_rows(plant, ctrl, steps: int, dt: float) -> np.ndarray:
@@ -264,14 +267,14 @@ def test_mujoco_batch_steps_the_single_run_model_bit_for_bit(scenario):
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["matched", "unmatched"])
 def test_disturbed_mujoco_sweep_trials_replay_as_single_runs(scenario):
-    # issue 12: one disturbance semantics, so a disturbed trial and its --index replay (nnsmc run's code)
-    # agree to 1e-9 relative on every metric (measured: 0, or the metrics' own rounding, <= 1e-12)
+    # issue 12: one disturbance semantics, one law, one set of metric accumulators, so a disturbed trial
+    # and its --index replay (nnsmc run's code) give the same metrics, bit for bit (the issue asks <= 1e-9)
     spec = _random_spec("mujoco", scenario, 5.0, ALL, n=3)
     trials = [spec.trial(i) for i in range(spec.n)]
     for c in spec.controllers:
         for tr, b in zip(trials, run_trials(spec, c, trials)):
             single = single_trial(spec, c, tr).metrics
-            assert max_relative_difference(b, single) <= 1e-9, (c, tr.index)
+            assert max_relative_difference(b, single) == 0.0, (c, tr.index)
             assert b["diverged"] == single["diverged"] and b["reason"] == single["reason"]
 
 

@@ -4,7 +4,7 @@
 * :mod:`.batch_controllers`, :mod:`.mujoco_batch`: many trials per worker in one
   batched loop (the analytic plant of :mod:`nnsmc.plants.analytic`, and MuJoCo's ``mj_step``
   called from compiled code), whose per-step work is the compiled kernels of :mod:`nnsmc.kernels`;
-* :mod:`.streaming` and :mod:`.engine`: the runner's rules and metrics without trajectories;
+* :mod:`.engine`: the runner's rules, the metrics streamed (:class:`nnsmc.metrics.Accumulators`);
 * :mod:`.store` and :mod:`.executors`: resumable results, local processes or a Dask cluster;
 * :mod:`.report` and :mod:`.robustness`: ``nnsmc sweep-report`` and the reproduction's section.
 

@@ -9,7 +9,7 @@ simulation was reset stops after row ``k``.  A stopped trial leaves the batch
 (every per-trial array is compacted), so it costs nothing more and never stops
 the others.  The failure reasons are the runner's strings.
 
-``y_err_late_max`` needs the run's end in advance (:mod:`nnsmc.sweep.streaming`):
+``y_err_late_max`` needs the run's end in advance (:mod:`nnsmc.metrics`):
 trials that stop early are run a second time, alone among themselves, with
 their own second half; the rest of their metrics must come out identical, which
 is checked.
@@ -37,7 +37,7 @@ from ..plants.analytic import BatchAnalyticPlant, trig_of
 from ..kernels import all_finite, state_ok
 from ..kernels import RANGE_DONE, TIME_STUCK
 from .spec import SweepSpec, Trial, build_spec
-from .streaming import Accumulators, late_start_row
+from ..metrics import Accumulators, late_start_row
 
 Arr = np.ndarray
 TIMING_COLUMNS = ("chunk_wall_s", "worker")

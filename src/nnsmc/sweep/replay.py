@@ -4,13 +4,14 @@
 trial ``I`` of controller ``C``
 
 * with the batched engine (a batch of one): its metrics are the row the sweep
-  wrote, bit for bit (numpy's elementwise arithmetic does not depend on the
-  batch's length or on a trial's position in it; the tests check it);
+  wrote, bit for bit (a trial's arithmetic does not depend on the batch's length
+  or on its position in it; the tests check it);
 * with the code of ``nnsmc run`` (:func:`nnsmc.runner.simulate` on
   :class:`AnalyticPlant` or :class:`MujocoPlant` built from the trial's true
   plant), writing its ``trajectory.csv``, ``metrics.json`` and ``config.json``.
 
-The two metric sets agree within the tolerances of docs/sweeps.md.
+The two metric sets are the same bits: both run the same plant step, law and metric
+accumulators (docs/sweeps.md §7; the tests compare them with ``==``).
 """
 
 from __future__ import annotations
