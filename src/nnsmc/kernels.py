@@ -241,6 +241,19 @@ def sine_force(amplitude, omega, t):
     return amplitude * math.sin(omega * t)
 
 
+@njit(inline="always", **_JIT)
+def _rbf_phi(diff, sg):
+    """A Gaussian node's activation ``exp(-diff^2 / sigma^2)`` (eq. 15), ``diff = s - m``."""
+    return math.exp(-diff * diff / (sg * sg))
+
+
+@njit(inline="always", **_JIT)
+def _rbf_grads(p, diff, sg):
+    """``(d phi / d m, d phi / d sigma)`` of a node with activation ``p`` (eq. 24-25)."""
+    w2 = sg * sg
+    return p * 2.0 * diff / w2, p * 2.0 * diff * diff / (w2 * sg)
+
+
 @njit(**_JIT)
 def rbf_scalar(s, m, sigma, phi, dm, ds):
     """Activations and gradients of a scalar-input RBF network (eq. 15, 24-25), into ``phi, dm, ds``.
@@ -250,12 +263,9 @@ def rbf_scalar(s, m, sigma, phi, dm, ds):
     """
     for j in range(m.shape[0]):
         diff = s - m[j]
-        sg = sigma[j]
-        w2 = sg * sg
-        p = math.exp(-diff * diff / w2)
+        p = _rbf_phi(diff, sigma[j])
         phi[j] = p
-        dm[j] = p * 2.0 * diff / w2
-        ds[j] = p * 2.0 * diff * diff / (w2 * sg)
+        dm[j], ds[j] = _rbf_grads(p, diff, sigma[j])
 
 
 @njit(inline="always", **_JIT)
@@ -291,7 +301,7 @@ def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, et
     """eq. 18-22 with the explicit-Euler adaptation of eq. 29 for trial ``i``: row ``i`` of ``W``, ``m``,
     ``sigma`` (N, k) in place (``phi_now``: scratch).  Returns ``(u, S, ueq, usw, psi_bar)``.
 
-    The activations and gradients are those of :func:`rbf_scalar` (eq. 15, 24-25), computed in place.
+    The activations and gradients are :func:`rbf_scalar`'s (:func:`_rbf_phi`, :func:`_rbf_grads`).
     """
     k = W.shape[1]
     s, ueq, gs = equivalent_control(sc[0], sc[1], sc[2], sc[3], sc[4], pc[0], pc[1], pc[2], pc[3], pc[4],
@@ -299,7 +309,7 @@ def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, et
     psi = 0.0
     for j in range(k):
         diff = s - m[i, j]
-        p = math.exp(-diff * diff / (sigma[i, j] * sigma[i, j]))
+        p = _rbf_phi(diff, sigma[i, j])
         phi_now[j] = p
         psi = W[i, j] * p if j == 0 else psi + W[i, j] * p
     sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
@@ -309,14 +319,14 @@ def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, et
     for j in range(k):  # every update from the old W, m, sigma
         diff = s - m[i, j]
         sg = sigma[i, j]
-        w2 = sg * sg
         p = phi_now[j]
+        dm, ds = _rbf_grads(p, diff, sg)
         wold = W[i, j]
         W[i, j] = wold + g * eta1 * p
         if eta2 != 0.0:
-            m[i, j] = m[i, j] + g * eta2 * wold * (p * 2.0 * diff / w2)
+            m[i, j] = m[i, j] + g * eta2 * wold * dm
         if eta3 != 0.0:
-            sigma[i, j] = _max(sg + g * eta3 * wold * (p * 2.0 * diff * diff / (w2 * sg)), sigma_min)
+            sigma[i, j] = _max(sg + g * eta3 * wold * ds, sigma_min)
     return _clip(u, -u_max, u_max), s, ueq, usw, psi
 
 

@@ -35,8 +35,9 @@ The decorator registers a :class:`~nnsmc.controllers.Controller` subclass by
 ``cls.law``) whose ``__call__`` runs the same compiled kernel with a batch of
 one that a sweep runs with many trials, so a trial of a sweep and ``nnsmc
 run`` of the same plant compute their forces with the same machine code.
-The kernel is compiled when first used in a process (about 1-2 s); it is not
-cached on disk.
+The kernel is compiled when the controller is first built in a process (about
+1-2 s; a law numba cannot compile is refused then, in one line); it is not cached
+on disk.
 """
 
 from __future__ import annotations

@@ -40,8 +40,9 @@ from typing import Any
 
 import numpy as np
 
+from .. import kernels
 from ..errors import InputError
-from ..model import State, terms
+from ..model import PlantConstants, State
 from ..params import Param
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
@@ -98,6 +99,7 @@ class SwingUp(Controller):
         self._ml = m * lc
         self._mgl = m * nominal.g * lc
         self._inertia = nominal.hinge_inertia
+        self._pc = PlantConstants.of(nominal).row()  # what the compiled terms take, once
         self.a_max = float(p["a_max"])
         self.k_e = float(p["k_energy"])
         self.k_y, self.k_v = float(p["k_y"]), float(p["k_v"])
@@ -134,7 +136,7 @@ class SwingUp(Controller):
         drive = a_max * max(-1.0, min(1.0, self.k_e * e / self._mgl)) * (1.0 if s >= 0.0 else -1.0)
         a = drive - self.k_y * (y - self.yd) - self.k_v * yv
         a = a_max if a > a_max else -a_max if a < -a_max else a
-        f1, _, b1, _ = terms(self.nominal, th, thv)
+        f1, _, b1, _ = kernels.terms(*self._pc, th, thv)  # eq. 2-3 of the nominal plant
         self.signals = (e, 0.0) + self._nan_tail
         return self.limit((a - f1) / b1)
 
