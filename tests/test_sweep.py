@@ -23,9 +23,10 @@ import numpy as np
 import pytest
 
 from nnsmc import metrics
+from nnsmc.config import resolve
 from nnsmc.errors import InputError
 from nnsmc.metrics import METRIC_KEYS
-from nnsmc.sweep.batch_controllers import BATCHED, make_batch_controller
+from nnsmc.sweep.batch_controllers import compiled_law_of, make_batch_controller
 from nnsmc.plants.analytic import BatchAnalyticPlant
 from nnsmc.sweep.engine import run_trials
 from nnsmc.sweep.engine import single_trial
@@ -473,8 +474,10 @@ def test_kernels_keep_numpy_semantics_for_bad_values():
     assert math.isfinite(u[0]) and math.isnan(u[1])
 
 
-def test_every_batched_controller_has_the_scalar_signature():
-    assert set(ALL) <= set(BATCHED)
+def test_every_built_in_controller_has_a_compiled_batched_law():
+    for name in ALL + ("none", "sine"):
+        assert compiled_law_of(name), name
+        assert make_batch_controller(resolve(controller=name), 2).fast() is not None or name == "nnsmc"
 
 
 # --- the command line: sweep, replay, report ------------------------------------------

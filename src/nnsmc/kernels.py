@@ -542,6 +542,7 @@ RANGE_DONE = 0  # reached k_end: nothing is pending
 STATE_CHECK = 1  # some trial may fail at step k (non-finite, theta or rail limit): Python runs step k
 BAD_FORCE = 2  # the law gave a non-finite force at step k; its output is in `unew`, the law's state is updated
 TIME_STUCK = 3  # MuJoCo did not advance some trial's time in step k - 1 (`bad` says which)
+WARNED = 4  # MuJoCo counted a warning in step k - 1 (run_one: nnsmc run's plant names it)
 
 # law kinds of :func:`law` (BatchController.fast)
 LAW_NONE, LAW_SINE, LAW_SMC, LAW_IANSMC, LAW_NNSMC, LAW_LQR, LAW_STSMC = range(7)
@@ -650,3 +651,105 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, time, ctrl, when, tim
         if not time_advanced(ids, every, time, last_time, bad):
             return k + 1, TIME_STUCK
     return k_end, RANGE_DONE
+
+
+# --- nnsmc run's compiled loop: the engine for one trial --------------------------------
+@njit(**_JIT)
+def law_one(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, sig):
+    """One trial's force under the law ``kind`` (a controller's ``fast()``), its signals into ``sig``.
+
+    The very one-trial entries (``smc_one`` ...) that the controllers of ``nnsmc run`` call,
+    with the arguments of :func:`law`, so a compiled stretch and a Python step give the same bits.
+    """
+    if kind == LAW_NONE:
+        return 0.0
+    if kind == LAW_SINE:
+        return sine_force(P[0], P[1], t)
+    if kind == LAW_SMC:
+        u, s0, s1, s2 = smc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3])
+        sig[0], sig[1], sig[2] = s0, s1, s2
+        return u
+    if kind == LAW_IANSMC:
+        u, s0, s1, s2, s3, s4, s5, s6 = iansmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3], P[4], P[5],
+                                                   P[6], P[7], P[8], A[0], A[1], A[2])
+        sig[0], sig[1], sig[2], sig[3], sig[4], sig[5], sig[6] = s0, s1, s2, s3, s4, s5, s6
+        return u
+    if kind == LAW_NNSMC:
+        u, s0, s1, s2, s3, s4 = nnsmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2,
+                                          P[5] != 0.0, A[0], A[1], A[2])
+        sig[0], sig[1], sig[2], sig[3], sig[4] = s0, s1, s2, s3, s4
+        return u
+    if kind == LAW_LQR:
+        u, s0, s1 = lqr_one(V1, P[0], P[1], y, v, th, w, P[2], V2, P[3], P[4], A[0])
+        sig[0], sig[1] = s0, s1
+        return u
+    u, s0, s1, s2, s3 = stsmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2], P[3], A[0])  # LAW_STSMC
+    sig[0], sig[1], sig[2], sig[3] = s0, s1, s2, s3
+    return u
+
+
+@njit(**_JIT)
+def run_one(on_mujoco, fns, mp, dp, st, cq, spec_in, spec_out, timed, warn,
+            P, X, active, use_fu1, use_d2, use_fu2, pushed,
+            k0, k_last, control_every, dt, th_lim, rail, u, sig,
+            kind, LP, sc, pc, V1, V2, M2, A, rec):
+    """Steps ``k0 .. k_last`` of :func:`nnsmc.runner.simulate` for its one trial; returns ``(k, how)``.
+
+    Each step is the runner's, in its order: read the state, check it, the law
+    (:func:`law_one`) every ``control_every`` steps, its finiteness, row ``k`` of
+    ``rec`` (``t, y, y_dot, theta, theta_dot, u, signals``; ``sig`` holds the signals
+    between the law's calls), then the plant's step with ``u[0]`` held:
+
+    * ``on_mujoco``: one ``mj_step`` of the data ``dp[0]`` (its state row ``st[0]``:
+      time, qpos, qvel; the force, and the time ``k dt`` if ``timed``, from ``cq[0]``),
+      MuJoCo's time must advance and its warning counts ``warn`` stay put;
+    * else :func:`rk4_step` of the analytic trial ``P``, ``X`` (4, 1).
+
+    ``how``: :data:`RANGE_DONE` (rows ``k0 .. k_last`` recorded, ``k = k_last + 1``),
+    :data:`STATE_CHECK` (step ``k`` may fail: the runner's Python runs it), :data:`BAD_FORCE`
+    (the law gave ``u[0]`` at step ``k``, not finite; its state and ``sig`` are updated),
+    :data:`TIME_STUCK` or :data:`WARNED` (in the step to row ``k``).
+    """
+    n_sig = sig.shape[0]
+    S, C = np.empty(1), np.empty(1)
+    warned = 0
+    for i in range(warn.shape[0]):
+        warned += warn[i]
+    for k in range(k0, k_last + 1):
+        t = k * dt
+        if on_mujoco:
+            y, th, v, w = st[0, 1], st[0, 2], st[0, 3], st[0, 4]
+        else:
+            y, v, th, w = X[0, 0], X[1, 0], X[2, 0], X[3, 0]
+        if not (math.isfinite(y + v + th + w) and abs(th) <= th_lim and abs(y) <= rail):
+            return k, STATE_CHECK
+        if k % control_every == 0:
+            uk = law_one(kind, LP, sc, pc, V1, V2, M2, A, t, y, v, th, w, sig)
+            u[0] = uk
+            if not math.isfinite(uk):
+                return k, BAD_FORCE
+        rec[k, 0], rec[k, 1], rec[k, 2], rec[k, 3], rec[k, 4], rec[k, 5] = t, y, v, th, w, u[0]
+        for j in range(n_sig):
+            rec[k, 6 + j] = sig[j]
+        if k == k_last:
+            break
+        if on_mujoco:
+            before = st[0, 0]
+            if timed:
+                cq[0, 0], cq[0, 1] = t, u[0]
+            else:
+                cq[0, 0] = u[0]
+            native_call4(fns[1], mp[0], dp[0], cq.ctypes.data, spec_in)
+            native_call2(fns[0], mp[0], dp[0])
+            native_call4(fns[2], mp[0], dp[0], st.ctypes.data, spec_out)
+            if not st[0, 0] > before:
+                return k + 1, TIME_STUCK
+            now = 0
+            for i in range(warn.shape[0]):
+                now += warn[i]
+            if now != warned:
+                return k + 1, WARNED
+        else:
+            S[0], C[0] = math.sin(th), math.cos(th)
+            rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, pushed, S, C)
+    return k_last + 1, RANGE_DONE

@@ -6,6 +6,14 @@ record (t_k, x_k, u_k, signals), then advance the plant one step with u_k held
 (zero-order hold).  Row k of the trajectory is therefore the state at t_k and
 the force held from t_k to t_{k+1}; the last row's force is computed but never
 applied.
+
+This loop is the engine for one trial.  Where the plant (``run_compiled``) and
+the controller's law (``fast()``) can, and no fault is applied, whole stretches
+of it run in compiled code (:func:`nnsmc.kernels.run_one`: the very law, plant
+step and checks, rows written in place); the Python body below runs the steps
+that decide something (a failing step, nnsmc's first call) and every step of
+the rest (faults, the swing-up, Python laws).  ``simulate(..., compiled=False)``
+steps every row in Python: the same bits (tests/test_compiled_run.py).
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from . import kernels
 from . import metrics as metrics_mod
 from .config import RunConfig, resolve
 from .controllers import Controller, controller_class
@@ -100,7 +109,8 @@ def inner_config(cfg: RunConfig, controller: str, u_max: float | None = None) ->
 
 def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, dt: float, yd: float,
              theta_limit: float | None = None, rail: float | None = None, control_every: int = 1,
-             faults: Faults | None = None, rng: np.random.Generator | None = None) -> RunResult:
+             faults: Faults | None = None, rng: np.random.Generator | None = None,
+             compiled: bool = True) -> RunResult:
     """Run ``n_steps`` steps of the closed loop and return the trajectory and metrics.
 
     Parameters
@@ -122,6 +132,9 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
         Sensor and actuator faults; ``None`` or all defaults take the fault-free path.
     rng : numpy.random.Generator, optional
         The run's only source of randomness (sensor noise); required when noisy.
+    compiled : bool
+        Run the stretches that can be compiled in compiled code (default; the rows are the
+        same bits); ``False`` steps every row in Python, the reference the tests compare with.
     """
     if n_steps < 0:
         raise InputError(f"n_steps = {n_steps!r} is not allowed: it must be >= 0")
@@ -145,6 +158,16 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     # every few hundred steps (~0.1 µs a step; benchmarks/bench_step.py).
     flat: list[float] = []
     record = flat.extend
+    blocks: list[np.ndarray] = []  # the rows so far, in order: compiled stretches and Python rows
+
+    def flush() -> None:
+        if len(flat) % width:
+            raise ValueError(f"controller {controller.name!r}: its signals do not match its "
+                             f"{len(names)} signal_names {names}")
+        if flat:
+            blocks.append(np.array(flat, dtype=float).reshape(-1, width))
+            flat.clear()
+
     reason: str | None = None
     faulted = False
     lim = theta_limit if (theta_limit is not None and controller.stabilising) else math.inf
@@ -157,11 +180,56 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     # The same call as ``controller(t, x)`` (the class's __call__), but ~0.1 µs a
     # step cheaper: calling an instance goes through the type's call slot.
     control = MethodType(type(controller).__call__, controller)
+    # Whole stretches of the loop run compiled (kernels.run_one: the same law and plant step,
+    # the same checks) when the plant and the law can, and there are no faults to apply;
+    # the Python steps below run the rest: a failing step, nnsmc's first call, Python laws.
+    compiled_steps = getattr(plant, "run_compiled", None) if compiled and sense is None and act is None else None
+    law_of = getattr(controller, "fast", None)  # any object with __call__ and signals may be a controller
+    rec = np.empty((0, width))
+    u_held = np.zeros(1)
     u = u_cmd = 0.0
     extras: tuple[float, ...] = ()
     fault = plant.fault()  # e.g. MuJoCo warned while computing the initial state
+    k = 0
     try:
-        for k in range(n_steps + 1):
+        while True:
+            law = law_of() if compiled_steps is not None and law_of is not None and fault is None else None
+            if law is not None:
+                if not len(rec):
+                    rec = np.empty((n_steps + 1, width))
+                flush()
+                u_held[0] = u
+                sig = np.array(controller.signals, dtype=float)
+                done = compiled_steps(k, n_steps, law, u_held, sig, rec, th_lim=lim, rail=rail_lim,
+                                      control_every=control_every)
+            else:
+                done = None
+            if done is not None:
+                k1, how = done
+                last = min(k1, n_steps + 1)
+                blocks.append(rec[k:last])
+                calls = rec[k:last][np.arange(k, last) % control_every == 0, 5]  # the law's forces
+                if how == kernels.BAD_FORCE:
+                    calls = np.append(calls, u_held[0])
+                controller.after_fast(calls, tuple(sig.tolist()))
+                u = float(u_held[0])
+                if how == kernels.RANGE_DONE:
+                    k = n_steps
+                    break
+                if how == kernels.BAD_FORCE:
+                    t = k1 * dt
+                    y, yv, th, thv = state()
+                    reason = f"controller returned a non-finite force ({u})"
+                    record((t, y, yv, th, thv, math.nan) + controller.signals)
+                    k = k1
+                    break
+                if how != kernels.STATE_CHECK:  # MuJoCo reset or warned in the step to row k1
+                    reason = plant.fault() or "MuJoCo reset the simulation"
+                    faulted = True
+                    record((k1 * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + nan_signals)
+                    k = k1 - 1
+                    break
+                k = k1  # the Python step below decides row k
             t = k * dt
             x = state()
             y, yv, th, thv = x
@@ -201,13 +269,15 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
                 # After a MuJoCo reset the state is meaningless: record it as NaN.
                 record(((k + 1) * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + nan_signals)
                 break
+            k += 1
     finally:
         plant.close()
+    flush()
     n_rows = k + 2 if faulted else k + 1
-    if len(flat) != n_rows * width:
+    if sum(len(b) for b in blocks) != n_rows:
         raise ValueError(f"controller {controller.name!r}: its signals do not match its "
                          f"{len(names)} signal_names {names}")
-    data = np.fromiter(flat, float, len(flat)).reshape(n_rows, width)
+    data = np.concatenate(blocks)  # a copy: a run that stopped early keeps no unused rows
     diverged = reason is not None
     t_fail = float(data[-1, 0]) if diverged else None
     m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)

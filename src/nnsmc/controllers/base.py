@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+import numpy as np
+
 from ..model import CartPoleParams, State
 from ..params import Param
 
@@ -68,3 +70,62 @@ class Controller:
     def surface(self) -> dict[str, float] | None:
         """``{c1, c2, alpha1, alpha2}`` for sliding-mode controllers, else ``None``."""
         return None
+
+    # --- the compiled law (nnsmc.kernels.law, law_one) ------------------------------
+    # Names of the law's state arrays (first axis = trial), in the order of fast()'s A.
+    LAW_STATE: ClassVar[tuple[str, ...]] = ()
+    # The force limit the law clips to, counted by after_fast as by each call (None: none).
+    limit: Any = None
+
+    @classmethod
+    def has_compiled_law(cls) -> bool:
+        """True when the class's law is its :meth:`law_spec`: defined with (or below) its ``__call__``.
+
+        A subclass that overrides ``__call__`` but inherits ``law_spec`` has a new law, which
+        the compiled loops must not replace by the inherited one.
+        """
+        def owner(name: str) -> type:
+            return next(k for k in cls.__mro__ if name in k.__dict__)
+
+        spec = owner("law_spec")
+        return spec is not Controller and issubclass(spec, owner("__call__"))
+
+    def law_spec(self) -> tuple | None:
+        """``(kind, P, sc, pc, V1, V2, M2)``: the compiled law's kind and constants, or ``None``.
+
+        ``None`` (the default) means the law is Python only; the runner then steps it in Python.
+        """
+        return None
+
+    def fast(self) -> tuple | None:
+        """``(kind, P, sc, pc, V1, V2, M2, A)`` of :func:`nnsmc.kernels.law_one` for this one
+        trial (``A``: the ``LAW_STATE`` arrays, updated in place), or ``None`` while the law
+        cannot run compiled."""
+        spec = self.law_spec() if self.has_compiled_law() else None
+        if spec is None:
+            return None
+        return law_arguments(spec, [getattr(self, name) for name in self.LAW_STATE])
+
+    def law_called(self) -> None:
+        """The compiled law has been called (in a compiled loop or a batch); nothing by default."""
+
+    def after_fast(self, u_calls: Any, signals: tuple[float, ...]) -> None:
+        """The compiled loop called the law with the forces ``u_calls``; ``signals`` are its last."""
+        self.signals = signals
+        if len(u_calls):
+            self.law_called()
+        if self.limit is not None:
+            self.limit.note_all(u_calls)
+
+
+_E1 = np.zeros(0)
+_E2 = np.zeros((0, 0))
+
+
+def law_arguments(spec: tuple, state: list) -> tuple:
+    """``spec`` of :meth:`Controller.law_spec` with the state arrays ``A``: every law's argument
+    types are the same (one compiled loop), so the unused slots are empty arrays."""
+    kind, P, *arrays = (tuple(spec) + (None,) * 5)[:7]
+    sc, pc, V1, V2, M2 = (e if a is None else a for a, e in zip(arrays, (_E1, _E1, _E1, _E1, _E2)))
+    A = tuple(state) + (_E2,) * (4 - len(state))
+    return (kind, np.asarray(P, dtype=float), sc, pc, V1, V2, M2, A)

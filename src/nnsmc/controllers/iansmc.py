@@ -71,8 +71,15 @@ class IANSMC(HierarchicalSMC):
         self.sigma = np.full((1, k), float(self.p["rbf_width"]))
 
     def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max,
-                                     self.eta1, self.eta2, self.eta3, self.sign * self.dt, self.sigma_min,
-                                     self.W, self.m, self.sigma)
+        u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, *self._params(), self.W, self.m, self.sigma)
         self.signals = tuple(sig)
         return self.limit.note(u)
+
+    LAW_STATE = ("W", "m", "sigma")
+
+    def _params(self) -> tuple:
+        return (-self.eta, self.phi, self.use_sign, self.u_max, self.eta1, self.eta2, self.eta3,
+                self.sign * self.dt, self.sigma_min)
+
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_IANSMC, self._params(), self.sc, self.pc)

@@ -9,6 +9,9 @@ integrator uses this for anti-windup), and counts how often it clipped.
 from __future__ import annotations
 
 import math
+from typing import Any
+
+import numpy as np
 
 from ..params import Param
 
@@ -59,6 +62,12 @@ class ForceLimit:
         if self.u_max is not None and abs(u) == self.u_max:
             self.clipped += 1
         return u
+
+    def note_all(self, u: Any) -> None:
+        """:meth:`note` of each force of the array ``u`` (a compiled stretch's calls)."""
+        self.steps += len(u)
+        if self.u_max is not None:
+            self.clipped += int(np.count_nonzero(np.abs(u) == self.u_max))
 
     @property
     def fraction(self) -> float:

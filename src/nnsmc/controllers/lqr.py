@@ -159,3 +159,9 @@ class LQR(Controller):
                                   self.cost)
         self.signals = tuple(sig)
         return self.limit.note(u)
+
+    LAW_STATE = ("cost",)
+
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_LQR, (self.yd, self.e_max, self.u_max, self.r, self.dt), None, None,
+                self.gain, self.q_arr)

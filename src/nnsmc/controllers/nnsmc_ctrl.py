@@ -95,3 +95,16 @@ class NNSMC(Controller):
         self.started = True
         self.signals = tuple(sig)
         return u
+
+    LAW_STATE = ("W", "prev", "prev_phi")
+
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_NNSMC, (-self.K, self.phi, self.use_sign, self.dt, self.gamma, self.started),
+                self.sc, self.pc, self.scale, self.w2, self.centres)
+
+    def fast(self) -> tuple | None:
+        # the first call has no previous step to learn from: the runner makes it in Python
+        return super().fast() if self.started else None
+
+    def law_called(self) -> None:
+        self.started = True

@@ -18,6 +18,9 @@ class NoForce(Controller):
     def __call__(self, t: float, x: State) -> float:
         return 0.0
 
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_NONE, ())
+
 
 class Sine(Controller):
     """``u = amplitude · sin(omega · t)``."""
@@ -37,3 +40,6 @@ class Sine(Controller):
 
     def __call__(self, t: float, x: State) -> float:
         return kernels.sine_force(self.amplitude, self.omega, t)
+
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_SINE, (self.amplitude, self.omega))

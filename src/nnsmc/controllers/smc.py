@@ -114,6 +114,9 @@ class HierarchicalSMC(Controller):
         self.signals = tuple(sig)
         return self.limit.note(u)
 
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_SMC, (-self.eta, self.phi, self.use_sign, self.u_max), self.sc, self.pc)
+
 
 class SaturatedSMC(HierarchicalSMC):
     """Hierarchical SMC with the boundary layer ``sat(S/phi)``."""

@@ -96,3 +96,8 @@ class SuperTwistingSMC(Controller):
         u, *sig = kernels.stsmc_one(self.sc, self.pc, *x, -self.k1, self.k2, self.dt, self.u_max, self.wint)
         self.signals = tuple(sig)
         return self.limit.note(u)
+
+    LAW_STATE = ("wint",)
+
+    def law_spec(self) -> tuple:
+        return (kernels.LAW_STSMC, (-self.k1, self.k2, self.dt, self.u_max), self.sc, self.pc)

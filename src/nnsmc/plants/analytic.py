@@ -69,6 +69,13 @@ def plant_matrix(params: Sequence[CartPoleParams], scenarios: Sequence[Scenario]
     return P
 
 
+# run_one's MuJoCo arguments, unused by the analytic plant (the same types: one compiled loop)
+NO_MUJOCO = (np.zeros(3, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),
+             np.zeros((1, 5)), np.zeros((1, 1)), 0, 0, False, np.zeros(2, dtype=np.int32)[::2])
+# and its analytic ones, unused by MuJoCo
+NO_ANALYTIC = (np.zeros((1, kernels.N_PLANT_COLS)), np.zeros((4, 1)), False, False, False, False, False)
+
+
 class BatchAnalyticPlant:
     """Eq. 14 with RK4 for many trials, each with its own true parameters and scenario.
 
@@ -167,6 +174,19 @@ class AnalyticPlant:
 
     def state(self) -> State:
         return self._x
+
+    def run_compiled(self, k0: int, k_last: int, law: tuple, u: Arr, sig: Arr, rec: Arr, *, th_lim: float,
+                     rail: float, control_every: int) -> tuple[int, int] | None:
+        """Steps ``k0 .. k_last`` of :func:`nnsmc.runner.simulate` in compiled code
+        (:func:`nnsmc.kernels.run_one`), or ``None``: the Euler integrator steps in Python."""
+        if self.integrator != "rk4":
+            return None
+        one = self._one
+        k, how = kernels.run_one(False, *NO_MUJOCO, one.P, one.X, *one.scen.flags, k0, k_last, control_every,
+                                 self.dt, th_lim, rail, u, sig, *law, rec)
+        self._x = tuple(one.X[:, 0].tolist())  # type: ignore[assignment]
+        self._k = min(k, k_last)  # the steps taken
+        return k, how
 
     def fault(self) -> str | None:
         return None

@@ -463,6 +463,35 @@ class MujocoPlant:
         if self._stops:
             self._record_contacts()
 
+    def run_compiled(self, k0: int, k_last: int, law: tuple, u: np.ndarray, sig: np.ndarray, rec: np.ndarray, *,
+                     th_lim: float, rail: float, control_every: int) -> tuple[int, int] | None:
+        """Steps ``k0 .. k_last`` of :func:`nnsmc.runner.simulate` in compiled code
+        (:func:`nnsmc.kernels.run_one`: ``mj_step`` from numba), or ``None`` when this plant's
+        step needs Python: a mapped model or actuator limit, end stops (contacts are recorded
+        per step), or a state other than the twin's ``(time, qpos[2], qvel[2])``."""
+        full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        if self._mapped or self._stops or self.model.nu != 1 or mujoco.mj_stateSize(self.model, full) != 5:
+            return None
+        from .. import kernels
+        from .analytic import NO_ANALYTIC
+        from .mujoco_native import mujoco_functions
+
+        bits = mujoco.mjtState
+        spec_in = int(bits.mjSTATE_TIME | bits.mjSTATE_CTRL) if self._disturbed else int(bits.mjSTATE_CTRL)
+        st = np.zeros((1, 5))
+        cq = np.zeros((1, 2 if self._disturbed else 1))
+        mujoco.mj_getState(self.model, self.data, st[0], full)
+        mp = np.array([self.model._address], dtype=np.int64)
+        dp = np.array([self.data._address], dtype=np.int64)
+        k, how = kernels.run_one(True, mujoco_functions(), mp, dp, st, cq, spec_in, full, self._disturbed,
+                                 self.data.warning.number, *NO_ANALYTIC, k0, k_last, control_every, self.dt,
+                                 th_lim, rail, u, sig, *law, rec)
+        self._k = min(k, k_last)  # the steps taken
+        self._last_time = self.data.time
+        if how in (kernels.TIME_STUCK, kernels.WARNED):
+            self._fault = self._warning_text()
+        return k, how
+
     def _record_contacts(self) -> None:
         """Cart-stop contacts MuJoCo holds after the last step (its last RK4 stage) or ``mj_forward``."""
         data, n, force = self.data, 0, 0.0
