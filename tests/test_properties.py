@@ -89,3 +89,24 @@ def test_passive_system_conserves_energy(p, th, thd, yd):
     for k in range(1000):
         x = rk4_step(p, x, 0.0, k * dt, dt)
     assert abs(energy(p, x) - e0) <= 1e-7 * scale
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True), min_size=1, max_size=40))
+def test_trajectory_csv_reads_back_every_float_to_the_same_bits(values):
+    import numpy as np
+
+    from nnsmc.outputs import format_csv
+
+    data = np.array(values, dtype=float).reshape(-1, 1)
+    text = format_csv(("x",), data)
+    back = np.array([float(v) for v in text.splitlines()[1:]])
+    assert text.splitlines()[0] == "x" and len(back) == len(values)
+    assert np.array_equal(back.view(np.int64)[~np.isnan(back)], data[:, 0].view(np.int64)[~np.isnan(data[:, 0])])
+    assert np.array_equal(np.isnan(back), np.isnan(data[:, 0]))
+    def digits(s: str) -> str:  # the significant digits, whatever the notation
+        return s.lstrip("-").split("e")[0].replace(".", "").strip("0")
+
+    for v, s in zip(values, text.splitlines()[1:]):
+        if math.isfinite(v):
+            assert digits(s) == digits(repr(v))  # shortest: repr's digits ("2" for "2.0", "1e-7" for "1e-07")

@@ -106,12 +106,22 @@ def write_json(path: str | Path, obj: Any) -> Path:
 
 
 def format_csv(columns: tuple[str, ...], data: np.ndarray) -> str:
-    """CSV text with a header; floats in shortest round-trip form (``repr``)."""
-    out = io.StringIO()
-    out.write(",".join(columns) + "\n")
-    for row in data.tolist():
-        out.write(",".join(repr(v) for v in row) + "\n")
-    return out.getvalue()
+    """CSV text with a header; every float in its shortest form that reads back to the same bits.
+
+    Arrow's writer formats the numbers (shortest round-trip, as ``repr``; ``2`` where
+    ``repr`` gives ``2.0``, ``1e-7`` for ``1e-07``; ``nan``, ``inf``, ``-inf``), about
+    6x faster than ``repr`` per value: a 20 s run's 20 001 rows were most of the time
+    ``nnsmc run`` took once the loop ran compiled.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    data = np.asarray(data, dtype=float).reshape(-1, len(columns))
+    table = pa.table({f"c{i}": data[:, i] for i in range(len(columns))})
+    out = io.BytesIO()
+    out.write((",".join(columns) + "\n").encode())
+    pa_csv.write_csv(table, out, pa_csv.WriteOptions(include_header=False, quoting_style="none"))
+    return out.getvalue().decode()
 
 
 def write_trajectory(path: str | Path, columns: tuple[str, ...], data: np.ndarray) -> Path:
