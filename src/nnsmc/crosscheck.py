@@ -88,7 +88,7 @@ def dynamics_check(params: CartPoleParams, n: int = 100, seed: int = 0) -> dict[
     """
     import mujoco
 
-    from .plants.mujoco_plant import build_model, full_mass_matrix
+    from .plants.mujoco_model import build_model, full_mass_matrix
 
     model = build_model(params)
     data = mujoco.MjData(model)

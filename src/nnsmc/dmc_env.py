@@ -55,7 +55,7 @@ from .errors import InputError
 from .model import CartPoleParams, State
 from .plants.mujoco_disturbance import N_USERDATA, ensure_installed
 from .plants.mujoco_disturbance import userdata as disturbance_userdata
-from .plants.mujoco_plant import build_model
+from .plants.mujoco_model import build_model
 
 
 def _import_dm_control() -> tuple[Any, Any, Any, Any]:

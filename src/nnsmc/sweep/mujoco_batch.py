@@ -1,6 +1,6 @@
 """Many MuJoCo twins stepped together, one model and one ``MjData`` per sampled plant.
 
-Each trial's model is compiled by :func:`nnsmc.plants.mujoco_plant.build_model`
+Each trial's model is compiled by :func:`nnsmc.plants.mujoco_model.build_model`
 from its true parameters, exactly as ``nnsmc run --plant mujoco`` compiles its
 one model.  MuJoCo's ``mj_step`` is called from compiled code
 (:mod:`nnsmc.plants.mujoco_native`), which also runs whole stretches of the
@@ -59,7 +59,7 @@ def lean_model_path() -> Path:
         import tempfile
         import xml.etree.ElementTree as ET
 
-        from ..plants.mujoco_plant import model_path
+        from ..plants.mujoco_model import model_path
 
         tree = ET.parse(model_path())
         for asset in tree.getroot().iter("asset"):
@@ -90,7 +90,7 @@ def lean_model_spec():
     path = lean_model_path()
     with _LEAN_LOCK:
         if _LEAN_SPEC is None or _LEAN_SPEC[0] != path:
-            from ..plants.mujoco_plant import load_spec
+            from ..plants.mujoco_model import load_spec
 
             _LEAN_SPEC = (path, load_spec(path))
         return _LEAN_SPEC[1].copy()
@@ -134,7 +134,7 @@ class BatchMujocoPlant:
                  yd: float = 2.0) -> None:
         import mujoco
 
-        from ..plants.mujoco_plant import build_model
+        from ..plants.mujoco_model import build_model
 
         self._mujoco = mujoco
         self._fns = mujoco_functions()

@@ -31,7 +31,7 @@ class FrameRenderer:
     def __init__(self, job: Job) -> None:
         import mujoco  # after gl.select_backend (MUJOCO_GL is read at import)
 
-        from ...plants.mujoco_plant import build_model
+        from ...plants.mujoco_model import build_model
 
         self._mj = mujoco
         self.job = job
