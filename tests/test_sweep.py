@@ -582,3 +582,96 @@ def test_a_killed_sweep_restarts_and_ends_with_the_uninterrupted_table(run_cli, 
 def test_input_error_class():
     with pytest.raises(InputError):
         load_spec(None, controllers=["smc-sat"], randomize=["M=uniform"])
+
+
+# --- a store that verifies what it resumes (issue 16) ------------------------------------
+def _finished_sweep(run_cli, tmp_path, name, text=SPEC_TOML):
+    (tmp_path / f"{name}-spec").mkdir()
+    out = tmp_path / name
+    spec = spec_file(tmp_path / f"{name}-spec", text)
+    args = ("sweep", "--spec", spec, "--workers", "1", "--no-progress", "--set", "duration=0.2", "--out", out)
+    status, _, err = run_cli(*args)
+    assert status == 0, err
+    return out, args
+
+
+def _tamper_cases(out, other):
+    """(what was done, the expected reason) for each way a part can be wrong."""
+    import pyarrow.parquet as pq
+
+    parts = out / "parts"
+    yield "foreign seed", lambda: (other / "parts" / "smc-sat.000000.parquet").replace(parts / "smc-sat.000000.parquet"), "seed"
+    yield "other controller", lambda: (parts / "nnsmc.000001.parquet").replace(parts / "smc-sat.000001.parquet"), "controller"
+    yield "truncated", lambda: (parts / "smc-sat.000002.parquet").write_bytes(
+        (parts / "smc-sat.000002.parquet").read_bytes()[:300]), "unreadable"
+
+    def edit_value():
+        path = parts / "nnsmc.000000.parquet"
+        t = pq.read_table(path)
+        col = t.column_names.index("y_err_final")
+        t = t.set_column(col, "y_err_final", [[v + 1.0 for v in t.column("y_err_final").to_pylist()]])
+        pq.write_table(t, path)  # the claim kept, the contents changed
+    yield "edited", edit_value, "checksum"
+
+
+def test_resume_drops_every_part_that_is_not_what_it_claims(run_cli, tmp_path):
+    out, args = _finished_sweep(run_cli, tmp_path, "a")
+    other, _ = _finished_sweep(run_cli, tmp_path, "b", SPEC_TOML.replace("seed = 7", "seed = 8"))
+    ref = table(out)
+    reasons = []
+    for _, tamper, reason in _tamper_cases(out, other):
+        tamper()
+        reasons.append(reason)
+    (out / "parts" / ".smc-sat.000003.parquet.abcd.part").write_bytes(b"half a file")  # a killed write's temporary
+    (out / "results.parquet").unlink()
+    status, o, err = run_cli(*args)
+    assert status == 0, err
+    dropped = [line for line in err.splitlines() if line.startswith("sweep: dropped")]
+    assert len(dropped) == 4, err
+    for name, reason in zip(("smc-sat.000000", "smc-sat.000001", "smc-sat.000002", "nnsmc.000000"), reasons):
+        assert any(name in line and reason in line for line in dropped), (name, reason, dropped)
+    assert "4 found finished" in o  # of 6 parts (4 runs each) 4 dropped and 1 moved away: only nnsmc.000002 stands
+    assert not list((out / "parts").glob(".*"))
+    assert table(out).equals(ref)
+
+
+@pytest.mark.slow
+def test_killed_three_times_with_a_foreign_and_a_corrupt_part_resumes_to_the_whole_table(run_cli, tmp_path):
+    text = SPEC_TOML.replace("n = 12", "n = 96").replace('["smc-sat", "nnsmc"]', '["iansmc"]') \
+        .replace("duration = 1.0", "duration = 4.0")
+    spec = spec_file(tmp_path, text)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "nnsmc", "sweep", "--spec", str(spec), "--workers", "2", "--no-progress",
+           "--out", str(out)]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    rng = np.random.default_rng(16)
+    for _ in range(3):  # kill -9 of the main process only, at a random moment after some parts
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        have = len(list((out / "parts").glob("*.parquet"))) if (out / "parts").is_dir() else 0
+        deadline = time.monotonic() + 120
+        while (len(list((out / "parts").glob("*.parquet"))) if (out / "parts").is_dir() else 0) < have + 1:
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        time.sleep(float(rng.uniform(0.0, 0.2)))
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    time.sleep(1.5)  # the orphaned workers notice their parent is gone (every 0.5 s) and exit
+    orphans = subprocess.run(["pgrep", "-f", f"multiprocessing.*spawn"], capture_output=True, text=True).stdout.split()
+    assert not [p for p in orphans if int(p) != os.getpid()], "the killed sweep's workers live on"
+    other_out = tmp_path / "other"
+    (tmp_path / "o").mkdir()
+    other = spec_file(tmp_path / "o", text.replace("seed = 7", "seed = 9"))
+    assert run_cli("sweep", "--spec", other, "--workers", "1", "--no-progress", "--out", other_out)[0] == 0
+    parts = sorted((out / "parts").glob("*.parquet"))
+    assert 3 <= len(parts) < 24, len(parts)
+    (other_out / "parts" / parts[0].name).replace(parts[0])  # a foreign part under a finished name
+    parts[1].write_bytes(parts[1].read_bytes()[: len(parts[1].read_bytes()) // 2])  # a corrupt one
+    rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    dropped = [line for line in rerun.stderr.splitlines() if line.startswith("sweep: dropped")]
+    assert any(parts[0].name in line and "seed" in line for line in dropped), rerun.stderr
+    assert any(parts[1].name in line and "unreadable" in line for line in dropped), rerun.stderr
+    assert run_cli("sweep", "--spec", spec, "--workers", "1", "--no-progress", "--out", tmp_path / "whole")[0] == 0
+    assert table(out).equals(table(tmp_path / "whole"))

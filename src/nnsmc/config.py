@@ -163,10 +163,15 @@ def steps_for(duration: float, dt: float) -> int:
 def load_toml(path: str | Path, what: str = "config file") -> dict[str, Any]:
     """Parse the TOML file ``path`` (a ``what``: config file, spec file) with one-line errors."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{what} {path} is a directory: give the path of a .toml file")
     if not path.is_file():
         raise InputError(f"{what} not found: {path}")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        # utf-8-sig: a byte-order mark (some Windows editors write one) is not TOML, and not the user's error
+        return tomllib.loads(path.read_text(encoding="utf-8-sig"))
+    except OSError as exc:
+        raise InputError(f"cannot read {what} {path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{what} {path} is not valid TOML: {exc}") from None
     except UnicodeDecodeError:

@@ -21,8 +21,17 @@ import numpy as np
 from .errors import InputError, RunFailed
 
 
+WRITTEN = ".nnsmc-written"  # a prepared directory's list of the files nnsmc wrote into it
+
+
 def prepare_dir(path: str | Path, overwrite: bool = False) -> Path:
-    """Create ``path``; refuse a non-empty existing directory unless ``overwrite``."""
+    """Create ``path``, writable; refuse a non-empty existing directory unless ``overwrite``.
+
+    With ``overwrite`` every file that nnsmc wrote into the directory before (its
+    :data:`WRITTEN` list, see :func:`note_written`) and every temporary is removed first,
+    so nothing stale from the old output survives beside the new one (a user's own
+    files are left alone).
+    """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"output path {path} exists and is not a directory")
@@ -32,7 +41,36 @@ def prepare_dir(path: str | Path, overwrite: bool = False) -> Path:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output directory {path}: {exc.strerror}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise InputError(f"output directory {path} is not writable")
+    if overwrite:
+        listed = path / WRITTEN
+        names = listed.read_text(encoding="utf-8").splitlines() if listed.is_file() else []
+        for name in names + [p.name for p in path.glob(".*.part")] + [p.name for p in path.glob(".*.part.*")]:
+            target = path / name
+            if target.parent == path and target.is_file():  # names only, never a path out of the directory
+                target.unlink()
+        listed.unlink(missing_ok=True)
     return path
+
+
+def note_written(directory: str | Path, *files: str | Path) -> None:
+    """Add ``files`` (those inside ``directory``) to its :data:`WRITTEN` list."""
+    directory = Path(directory)
+    listed = directory / WRITTEN
+    names = listed.read_text(encoding="utf-8").splitlines() if listed.is_file() else []
+    for f in files:
+        f = Path(f)
+        if f.resolve().parent == directory.resolve() and f.name not in names:
+            names.append(f.name)
+    write_atomic(listed, "".join(n + "\n" for n in names))
+
+
+def refuse_existing(path: str | Path, overwrite: bool, what: str = "output file") -> None:
+    """A file that exists is replaced only with ``--overwrite``."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise InputError(f"{what} {path} exists; pass --overwrite to replace it")
 
 
 def _umask() -> int:
@@ -101,8 +139,14 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
+def dumps(obj: Any, **kwargs: Any) -> str:
+    """Strict JSON text of ``obj`` (:func:`_clean`: non-finite floats become ``null``, never a bare
+    ``NaN`` or ``Infinity`` that strict parsers reject)."""
+    return json.dumps(_clean(obj), allow_nan=False, **kwargs)
+
+
 def write_json(path: str | Path, obj: Any) -> Path:
-    return write_atomic(path, json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n")
+    return write_atomic(path, dumps(obj, indent=2, sort_keys=False) + "\n")
 
 
 def format_csv(columns: tuple[str, ...], data: np.ndarray) -> str:
@@ -177,3 +221,4 @@ def write_run(out: Path, result: Any, extra_config: dict | None = None) -> None:
     write_json(out / "metrics.json", result.metrics)
     cfg = result.config.as_json() if result.config is not None else {}
     write_json(out / "config.json", {**cfg, **(extra_config or {}), "versions": versions()})
+    note_written(out, out / "trajectory.csv", out / "metrics.json", out / "config.json")

@@ -17,6 +17,14 @@ from .errors import InputError
 SOURCES = ("paper", "chosen", "user")
 
 
+def shown(raw: Any, limit: int = 80) -> str:
+    """``repr(raw)`` for an error message, shortened when long (a 200 000-entry ``--x0`` is not echoed)."""
+    text = repr(raw)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit // 2]}... ({len(text)} characters)"
+
+
 @dataclass(frozen=True)
 class Param:
     """Declaration of one parameter.
@@ -55,7 +63,7 @@ class Param:
         if raw is None or (isinstance(raw, str) and raw.strip().lower() in ("none", "null")):
             if self.optional:
                 return None
-            raise InputError(f"{name} = {raw!r} is not allowed: a value is required")
+            raise InputError(f"{name} = {shown(raw)} is not allowed: a value is required")
         if self.kind == "str":
             value = str(raw).strip()
             if self.choices and value not in self.choices:
@@ -69,16 +77,16 @@ class Param:
                 return True
             if text in ("0", "false", "no", "off"):
                 return False
-            raise InputError(f"{name} = {raw!r} is not allowed: it must be true or false")
+            raise InputError(f"{name} = {shown(raw)} is not allowed: it must be true or false")
         if isinstance(raw, bool):
-            raise InputError(f"{name} = {raw!r} is not allowed: it must be a number")
+            raise InputError(f"{name} = {shown(raw)} is not allowed: it must be a number")
         try:
             value = int(raw) if self.kind == "int" else float(raw)
         except (TypeError, ValueError):
             kind = "an integer" if self.kind == "int" else "a number"
-            raise InputError(f"{name} = {raw!r} is not allowed: it must be {kind}") from None
+            raise InputError(f"{name} = {shown(raw)} is not allowed: it must be {kind}") from None
         if self.kind == "int" and isinstance(raw, float) and raw != int(raw):
-            raise InputError(f"{name} = {raw!r} is not allowed: it must be an integer")
+            raise InputError(f"{name} = {shown(raw)} is not allowed: it must be an integer")
         self.validate(name, value, relax_sign)
         return value
 
@@ -103,15 +111,15 @@ def parse_vector(name: str, raw: Any, length: int) -> tuple[float, ...]:
     """Parse ``"a,b,c,d"`` (or a TOML list) into ``length`` finite floats."""
     items = raw.split(",") if isinstance(raw, str) else list(raw) if isinstance(raw, (list, tuple)) else None
     if items is None or len(items) != length:
-        raise InputError(f"{name} = {raw!r} is not allowed: it must be {length} comma-separated numbers")
+        raise InputError(f"{name} = {shown(raw)} is not allowed: it must be {length} comma-separated numbers")
     out = []
     for item in items:
         try:
             v = float(item)
         except (TypeError, ValueError):
-            raise InputError(f"{name} = {raw!r} is not allowed: {item!r} is not a number") from None
+            raise InputError(f"{name} = {shown(raw)} is not allowed: {item!r} is not a number") from None
         if not math.isfinite(v):
-            raise InputError(f"{name} = {raw!r} is not allowed: every entry must be finite")
+            raise InputError(f"{name} = {shown(raw)} is not allowed: every entry must be finite")
         out.append(v)
     return tuple(out)
 

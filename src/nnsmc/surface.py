@@ -94,10 +94,16 @@ def zero_dynamics(surface: Surface, p: CartPoleParams) -> np.ndarray:
     """
     A, B = (np.array(v, dtype=float) for v in linearise(p))
     C = surface.row()
+    if not np.all(np.isfinite(C)) or not np.any(C):
+        return np.full(3, np.nan + 0j)
+    C = C / np.max(np.abs(C))  # S and any multiple of it have the same zero dynamics: no overflow below
     cb = float(C @ B)
     if cb == 0.0:
         return np.full(3, np.nan + 0j)
-    A_cl = A - np.outer(B, C @ A) / cb
+    with np.errstate(all="ignore"):  # huge gains overflow here: reported, not warned about
+        A_cl = A - np.outer(B, C @ A) / cb
+    if not np.all(np.isfinite(A_cl)):
+        return np.full(3, np.nan + 0j)
     # Orthonormal basis of ker C from the SVD.
     _, _, vt = np.linalg.svd(C.reshape(1, 4))
     N = vt[1:].T
@@ -121,9 +127,13 @@ def admissibility(surface: Surface, p: CartPoleParams, margin: float = 0.0) -> d
     _, _, b1, b2 = terms(p, 0.0, 0.0)
     gain0 = surface.alpha1 * b1 + surface.alpha2 * b2
     finite = bool(np.all(np.isfinite(eig)))
-    stable = finite and bool(np.all(eig.real < -margin)) and gain0 != 0.0
-    if not finite or gain0 == 0.0:
+    stable = finite and bool(np.all(eig.real < -margin)) and gain0 != 0.0 and math.isfinite(gain0)
+    if not np.all(np.isfinite(surface.row())) or not math.isfinite(gain0):
+        reason = "the surface's coefficients overflow (alpha1 c1, alpha2 c2 or the gain at upright is not finite)"
+    elif gain0 == 0.0:
         reason = "alpha1 b1 + alpha2 b2 vanishes at upright: the law is singular there"
+    elif not finite:
+        reason = "the zero dynamics on S = 0 overflow in floating point (eigenvalues beyond ~1e308): not admissible"
     elif not stable:
         worst = eig[np.argmax(eig.real)]
         reason = (f"the zero dynamics on S = 0 are unstable at upright (eigenvalue {worst.real:.4g}"

@@ -10,6 +10,24 @@ from ..plants import PLANT_NAMES
 from ..scenarios import PRESETS
 
 
+def bounded_int(low: int, high: int | None = None):
+    """An argparse ``type``: an integer in ``[low, high]``, else argparse's one-line usage error (exit 2)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text[:40]!r} is not an integer") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{value} is out of range: it must be in [{low}, {high if high is not None else 'inf'}]")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+SEED = bounded_int(0, 2**63 - 1)  # numpy's SeedSequence takes any non-negative integer; 63 bits is plenty
+
+
 def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", choices=PLANT_NAMES, default=None, help="analytic model (RK4) or MuJoCo twin (default: analytic)")
     p.add_argument("--controller", default=None, help="controller name (default: none)")

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
+
+from ..outputs import dumps
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -56,7 +57,7 @@ def describe() -> dict[str, dict[str, Any]]:
 def main(args: argparse.Namespace) -> int:
     info = describe()
     if args.json:
-        print(json.dumps(info, indent=1))
+        print(dumps(info, indent=1))
         return 0
     for name, d in info.items():
         law = "compiled law (batched sweeps)" if d["compiled_law"] else "Python only (sweeps run it per trial)"

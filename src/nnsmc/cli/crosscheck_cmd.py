@@ -12,13 +12,15 @@ import argparse
 
 from .. import outputs
 from ..crosscheck import Case, crosscheck, markdown
+from .common import SEED
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("crosscheck", help="compare the analytic model and the MuJoCo twin", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="renders/crosscheck", metavar="DIR", help="output directory (default renders/crosscheck)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
+    p.add_argument("--overwrite", action="store_true", help="replace the files of an existing non-empty --out")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the random states (default 0)")
     p.add_argument("--controller", action="append", default=[], metavar="NAME",
                    help="also run this controller in closed loop on both plants (repeatable; plugins too)")
     p.add_argument("--scenario", default="none", help="scenario of the closed-loop cases (default none)")
@@ -44,12 +46,13 @@ def closed_loop_cases(args: argparse.Namespace) -> list[Case]:
 
 def main(args: argparse.Namespace) -> int:
     closed = closed_loop_cases(args)
-    out = outputs.prepare_dir(args.out, overwrite=True)
+    out = outputs.prepare_dir(args.out, overwrite=args.overwrite)
     report = crosscheck(closed_loop=closed, seed=args.seed,
                         progress=lambda name: print(f"  checked: {name}", flush=True))
     outputs.write_json(out / "crosscheck.json", report)
     text = markdown(report)
     outputs.write_atomic(out / "crosscheck.md", text)
+    outputs.note_written(out, out / "crosscheck.json", out / "crosscheck.md")
     print(text)
     print(f"wrote {out}/crosscheck.json and crosscheck.md")
     return 0 if report["passed"] else 1

@@ -11,10 +11,11 @@ sent as the action u/gear, clipped to [-1, 1].  Prints the episode return
 from __future__ import annotations
 
 import argparse
-import json
 
 from ..config import parse_sets
 from ..dmc import DOMAINS
+from ..outputs import dumps
+from .common import bounded_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--domain", default="cartpole", choices=sorted(DOMAINS), help="dm_control domain (default cartpole)")
     p.add_argument("--task", default="balance", help="dm_control task (default balance)")
     p.add_argument("--controller", required=True, help="controller name, e.g. lqr, stsmc, smc-sat, iansmc")
-    p.add_argument("--seed", type=int, default=0, help="task seed, task_kwargs={'random': N} (default 0)")
+    p.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0, help="task seed, task_kwargs={'random': N} (default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a controller or nominal-plant parameter (applied after the identified ones)")
     p.add_argument("--json", action="store_true", help="print one JSON object (keys return, seed, controller, ...)")
@@ -34,7 +35,7 @@ def main(args: argparse.Namespace) -> int:
 
     ep = episode(args.controller, args.seed, parse_sets(args.set), domain=args.domain, task=args.task)
     if args.json:
-        print(json.dumps(ep.as_json()))
+        print(dumps(ep.as_json()))
         return 0
     print(f"{args.domain}/{args.task} seed {args.seed} {args.controller}: return {ep.episode_return:.2f} "
           f"over {ep.steps} steps")

@@ -16,7 +16,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .. import outputs
 from ..errors import InputError
+from .common import bounded_int
 
 
 def _pixels(text: str) -> int:
@@ -44,7 +46,7 @@ def add_video_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--end", type=float, default=None, metavar="S", help="last simulated time shown [s] (default: end of the run)")
     g.add_argument("--samples", type=int, default=SAMPLES, choices=(0, 2, 4, 8),
                    help=f"multisample anti-aliasing (default {SAMPLES}: off, 1.7x faster on a CPU renderer)")
-    g.add_argument("--workers", type=int, default=default_workers(),
+    g.add_argument("--workers", type=bounded_int(1, 256), default=default_workers(),
                    help=f"render processes (default min(2, cores) = {default_workers()})")
     add_gl_option(g)
 
@@ -63,6 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="FILE.mp4", help="video file (default DIR/video.mp4; required with --compare)")
     p.add_argument("--poster", metavar="FILE.png", help="also (or, without --out, only) write a PNG: 4 moments of the run, 2x2, tiles 3/4 of --width x --height")
     p.add_argument("--compare", nargs="+", metavar="DIR", help="side-by-side video of several run directories")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out or --poster file")
     p.add_argument("--ghost", action="store_true",
                    help="with --compare: draw the analytic run as a translucent ghost over the other run(s)")
     add_video_options(p)
@@ -79,6 +82,10 @@ def main(args: argparse.Namespace) -> int:
 
     settings = settings_from_args(args)
     settings.check()
+    out_default = str(Path(args.dir) / "video.mp4") if args.dir is not None and not args.compare else None
+    for path in (args.out or (None if args.poster else out_default), args.poster):
+        if path is not None:
+            outputs.refuse_existing(path, args.overwrite)
     if args.compare:
         if args.dir is not None:
             raise InputError("give either DIR or --compare DIR1 DIR2 ..., not both")

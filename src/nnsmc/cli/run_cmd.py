@@ -60,7 +60,8 @@ def main(args: argparse.Namespace) -> int:
     make_controller(cfg)  # a controller that refuses its parameters (swingup's catch) fails before any file exists
     if args.video:
         from ..report import video
-        video.preflight(args.video)  # a bad path or no ffmpeg: fail before the run
+        video.preflight(args.video, made=args.out)  # a bad path or no ffmpeg: fail before the run
+        outputs.refuse_existing(args.video, args.overwrite)
     out = outputs.prepare_dir(args.out, overwrite=args.overwrite)
     result = run(cfg)
     outputs.write_run(out, result)
@@ -68,6 +69,7 @@ def main(args: argparse.Namespace) -> int:
     print(f"  wrote {out}/trajectory.csv, metrics.json, config.json")
     if args.video:
         info = video.render_run(video.RunRecord.from_result(result), args.video)
+        outputs.note_written(out, args.video)
         print(f"  wrote {info['path']} ({info['frames']} frames, {info['seconds']:.2f} s of video)")
     # A run that diverged has failed (exit 1); its files are still written.
     return 1 if result.diverged else 0

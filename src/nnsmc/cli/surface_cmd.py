@@ -8,10 +8,10 @@ alpha1 b1 + alpha2 b2 vanishes (the law is singular there).
 from __future__ import annotations
 
 import argparse
-import json
 
 from ..config import parse_sets, resolve
 from ..surface import Surface, admissibility
+from ..outputs import dumps
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -36,7 +36,7 @@ def main(args: argparse.Namespace) -> int:
     verdict["surface"] = {k: g[k] for k in ("c1", "c2", "alpha1", "alpha2")}
     verdict["nominal_plant"] = cfg.nominal_params().as_dict()
     if args.json:
-        print(json.dumps(verdict))
+        print(dumps(verdict))
     else:
         s = verdict["surface"]
         print(f"surface c1={s['c1']:g} c2={s['c2']:g} alpha1={s['alpha1']:g} alpha2={s['alpha2']:g}: "

@@ -214,7 +214,7 @@ def _holds_until(points: list[dict[str, Any]]) -> str:
     return f"≥ {held:g}"
 
 
-def friction_section(out_dir: str | Path, workers: int = 1) -> tuple[str, list[tuple[str, str]]]:
+def friction_section(out_dir: str | Path, workers: int = 1, videos: bool = True) -> tuple[str, list[tuple[str, str]]]:
     """Run the bisections, the comparison and the end-stop run; return ``(markdown, [(file, caption), ...])``."""
     from ..errors import RenderError
 
@@ -228,6 +228,8 @@ def friction_section(out_dir: str | Path, workers: int = 1) -> tuple[str, list[t
     made = _figures(out, studies, stop)
     video_note = ""
     try:
+        if not videos:
+            raise RenderError("videos are off (--no-video)")
         from .video import VideoSettings, render_run
 
         (out / "videos").mkdir(exist_ok=True)

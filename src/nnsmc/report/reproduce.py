@@ -371,7 +371,7 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
         from .swingup import swingup_section
 
         for section in (swingup_section, friction_section):
-            text, files = section(out, workers)
+            text, files = section(out, workers, videos=videos)
             extra.append(text)
             figs.extend((f, c) for f, c in files if f.endswith(".png"))
             section_videos.extend((f, c) for f, c in files if f.endswith(".mp4"))

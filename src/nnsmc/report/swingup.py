@@ -103,7 +103,7 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
-def swingup_section(out_dir: str | Path, workers: int = 1) -> tuple[str, list[tuple[str, str]]]:
+def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) -> tuple[str, list[tuple[str, str]]]:
     """Run the swing-ups and write the figure and video; return ``(markdown, [(file, caption), ...])``.
 
     Paths in the markdown and the list are relative to ``out_dir``.  Without an
@@ -123,6 +123,8 @@ def swingup_section(out_dir: str | Path, workers: int = 1) -> tuple[str, list[tu
     made.append((fig_name, fig_caption))
     video_note = ""
     try:
+        if not videos:
+            raise RenderError("videos are off (--no-video)")
         from .compare import compare_video
         from .video import VideoSettings
 

@@ -96,12 +96,7 @@ class Dist:
             mean, std, lo, hi = a
             if lo == -math.inf and hi == math.inf:
                 return float(rng.normal(mean, std))
-            # Truncated normal by the inverse CDF: one uniform draw, no rejection loop.
-            from scipy.special import ndtr, ndtri
-
-            p_lo, p_hi = ndtr((lo - mean) / std), ndtr((hi - mean) / std)
-            v = mean + std * float(ndtri(rng.uniform(p_lo, p_hi)))
-            return min(max(v, lo), hi)
+            return truncated_normal(mean, std, lo, hi, float(rng.random()))
         if k == "choice":
             vals = a[: self.n_values]
             weights = np.array(a[self.n_values:]) if len(a) > self.n_values else None
@@ -146,6 +141,37 @@ class Dist:
         if k == "grid":
             return "grid {" + ", ".join(f"{v:g}" for v in a) + "}"
         return f"{a[0]:g}"
+
+
+def truncated_normal(mean: float, std: float, lo: float, hi: float, u: float) -> float:
+    """The value of the normal ``(mean, std)`` truncated to ``[lo, hi]`` at the quantile ``u`` in [0, 1).
+
+    The inverse CDF of one uniform draw, no rejection loop.  An interval entirely above the
+    mean is mirrored below it, where the CDF keeps its relative precision (above the mean
+    ``Phi`` rounds to 1: ``[9, 10]`` standard deviations gave 10 for every draw); one so far
+    out that even the mirrored CDF underflows (beyond ~37 standard deviations) goes to
+    scipy's ``truncnorm`` (log-space, ~3 ms a draw).  Intervals that reach the mean draw as
+    they always did (the same bits for the same seed).
+    """
+    from scipy.special import ndtr, ndtri
+
+    a, b = (lo - mean) / std, (hi - mean) / std
+    flip = a > 0.0
+    if flip:
+        a, b = -b, -a
+    p_lo, p_hi = float(ndtr(a)), float(ndtr(b))
+    if p_hi > p_lo > 0.0 or (p_lo == 0.0 and p_hi > 1e-300):
+        z = float(ndtri(p_lo + (p_hi - p_lo) * u))  # numpy's uniform(p_lo, p_hi), the same arithmetic
+    else:
+        z = math.nan
+    if not a <= z <= b:  # the CDF underflowed: log-space
+        from scipy.stats import truncnorm
+
+        z = float(truncnorm.ppf(u, a, b))
+        z = min(max(z, a), b)
+    if flip:
+        z = -z
+    return min(max(mean + std * z, lo), hi)
 
 
 def parse_dist(name: str, raw: Any) -> Dist:

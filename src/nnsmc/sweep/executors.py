@@ -28,7 +28,6 @@ from .spec import SweepSpec
 from .store import ResultStore
 
 CONNECT_TIMEOUT = 10.0  # s for the Dask handshake once the port answers (a refused port fails at once)
-REBUILD_EVERY = 5.0  # s between rebuilds of results.parquet while the sweep runs
 
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT):
@@ -66,6 +65,22 @@ def _probe(address: str, timeout: float) -> None:
 
 def _init_worker() -> None:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # the batches are elementwise; no BLAS threads
+    _exit_with_parent(os.getppid())
+
+
+def _exit_with_parent(parent: int, period: float = 0.5) -> None:
+    """End this worker process when ``parent`` is gone (a ``kill -9`` of the sweep leaves its
+    workers blocked on a pipe that nobody reads; their exit also ends multiprocessing's
+    resource tracker, which lives as long as a process holds its pipe)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:  # re-parented: the sweep died
+                os._exit(1)
+
+    threading.Thread(target=watch, name="nnsmc-parent-watch", daemon=True).start()
 
 
 @dataclass
@@ -134,7 +149,6 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, c
             bar.update(size[k])
             el = time.perf_counter() - t0
             bar.set_postfix_str(f"{ran * steps / el:.3g} trial-steps/s" if el > 0 else "")
-            store.rebuild(every=REBUILD_EVERY)
     finally:
         bar.close()
         store.rebuild()

@@ -8,16 +8,29 @@
     DIR/results.parquet    every finished run, sorted by (controller, index)
 
 Every file is written to a temporary name and renamed, so a sweep killed at any
-moment leaves only complete files.  Started again with the same arguments (the
-same digest) it runs only the chunks that have no part file; with other
-arguments it is refused.  ``results.parquet`` is rebuilt from the parts (sorted
-by the spec's controller order, then index) during the sweep and at its end,
-so a finished sweep's table does not depend on the order in which chunks
-finished, on the number of workers, or on interruptions.
+moment leaves only complete files; the temporaries a killed sweep leaves (any
+``.NAME.*`` beside the files) are removed when the directory is opened again.
+Started again with the same arguments (the same digest) it runs only the chunks
+that have no *verified* part file; with other arguments it is refused.
+
+A part says what it holds, in its Parquet metadata (``nnsmc.part``): the
+controller, chunk, index range, row count, the spec's digest and seed, and a
+SHA-256 of its contents (:func:`content_digest`).  Resuming reads every part and
+checks all of it against the spec and against its rows; a part that fails (another
+sweep's or another controller's, truncated, edited, unreadable) is deleted, named
+on stderr with the reason, and its chunk runs again.
+
+``results.parquet`` is built from the parts (sorted by the spec's controller order,
+then index) once, when the sweep ends (also after an interruption), so a finished
+sweep's table does not depend on the order in which chunks finished, on the number
+of workers, or on interruptions, and a long sweep never re-reads its parts as it runs.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -33,6 +46,28 @@ SPEC_FILE = "spec.toml"
 PARTS = "parts"
 RESULTS = "results.parquet"
 FORMAT = 1
+PART_KEY = b"nnsmc.part"  # a part's Parquet metadata: what it holds (ResultStore.check_part)
+
+
+def content_digest(table: Any) -> str:
+    """SHA-256 of a table's values, column by column (names, then each value's bytes, nulls marked).
+
+    Independent of Parquet's encoding and of the Arrow version that wrote the file.
+    """
+    import numpy as np
+    import pyarrow as pa
+
+    h = hashlib.sha256()
+    for name in table.column_names:
+        col = table.column(name).combine_chunks()
+        h.update(name.encode() + b"\x00")
+        h.update(np.asarray(col.is_null()).tobytes())
+        if pa.types.is_string(col.type):
+            h.update("\x1f".join("" if v is None else v for v in col.to_pylist()).encode())
+        else:
+            zero = pa.scalar(False if pa.types.is_boolean(col.type) else 0, type=col.type)
+            h.update(np.ascontiguousarray(col.fill_null(zero).to_numpy(zero_copy_only=False)).tobytes())
+    return h.hexdigest()
 
 
 def schema(spec: SweepSpec):
@@ -60,7 +95,7 @@ class ResultStore:
         self.spec = spec
         self.parts = self.out / PARTS
         self.schema = schema(spec)
-        self._last_rebuild = 0.0
+        self.dropped: list[tuple[Path, str]] = []  # parts that failed their check on open
 
     # --- manifest ------------------------------------------------------------------
     def open(self) -> None:
@@ -85,31 +120,70 @@ class ResultStore:
             outputs.write_json(manifest, {"format": FORMAT, "digest": spec.digest(), "spec": spec.canonical(),
                                           "timing_columns": list(TIMING_COLUMNS), "versions": versions(),
                                           "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-        for stale in list(self.parts.glob(".*.tmp")) + list(out.glob(".*.tmp")):
-            stale.unlink(missing_ok=True)  # left by a killed sweep; never a finished file
+        for stale in list(self.parts.glob(".*")) + list(out.glob(".*.part")) + list(out.glob(".*.tmp")):
+            if stale.is_file():
+                stale.unlink(missing_ok=True)  # a temporary left by a killed sweep; never a finished file
 
     # --- parts ---------------------------------------------------------------------
     def part_path(self, controller: str, chunk: int) -> Path:
         return self.parts / f"{controller}.{chunk:06d}.parquet"
 
     def finished(self) -> set[tuple[str, int]]:
-        """The ``(controller, chunk)`` pairs that have a complete part file."""
-        import pyarrow.parquet as pq
+        """The ``(controller, chunk)`` pairs whose part file is verified (:meth:`check_part`).
 
+        A part that fails its check is deleted and named on stderr; its chunk runs again.
+        """
         done = set()
         for c in self.spec.controllers:
             for k in range(self.spec.n_chunks()):
                 path = self.part_path(c, k)
                 if not path.is_file():
                     continue
-                try:
-                    rows = pq.read_metadata(path).num_rows
-                except Exception:
-                    path.unlink(missing_ok=True)  # unreadable: run the chunk again
-                    continue
-                if rows == len(self.spec.chunk_indices(k)):
+                problem = self.check_part(path, c, k)
+                if problem is None:
                     done.add((c, k))
+                    continue
+                path.unlink(missing_ok=True)
+                self.dropped.append((path, problem))
+                print(f"sweep: dropped {path.relative_to(self.out)} ({problem}); its chunk runs again", file=sys.stderr)
         return done
+
+    def _claim(self, controller: str, chunk: int, n_rows: int) -> dict[str, Any]:
+        idx = self.spec.chunk_indices(chunk)
+        return {"format": FORMAT, "controller": controller, "chunk": chunk, "first": int(idx[0]) if len(idx) else None,
+                "last": int(idx[-1]) if len(idx) else None, "rows": n_rows, "digest": self.spec.digest(),
+                "seed": int(self.spec.seed)}
+
+    def check_part(self, path: Path, controller: str, chunk: int) -> str | None:
+        """``None`` when the part at ``path`` is chunk ``chunk`` of ``controller`` of this sweep, whole and
+        unchanged; else what is wrong with it."""
+        import numpy as np
+        import pyarrow.parquet as pq
+
+        try:
+            table = pq.read_table(path)
+        except Exception as exc:  # truncated, not Parquet, unreadable
+            return f"unreadable: {type(exc).__name__}"
+        meta = table.schema.metadata or {}
+        try:
+            claim = json.loads(meta[PART_KEY])
+        except (KeyError, ValueError):
+            return "it says nothing of what it holds"
+        want = self._claim(controller, chunk, len(self.spec.chunk_indices(chunk)))
+        for key in ("format", "controller", "chunk", "first", "last", "rows", "seed", "digest"):
+            if claim.get(key) != want[key]:  # the most telling difference first (a seed is in the digest too)
+                got, own = (str(claim.get(key))[:12], want[key][:12]) if key == "digest" else (claim.get(key), want[key])
+                return f"its {key} is {got!r}, this sweep's is {own!r}"
+        if table.num_rows != want["rows"]:
+            return f"it holds {table.num_rows} rows, its chunk {want['rows']}"
+        if table.schema.remove_metadata() != self.schema:
+            return "its columns are not this sweep's"
+        if not np.array_equal(table.column("index").to_numpy(), np.asarray(self.spec.chunk_indices(chunk))) or \
+                set(table.column("controller").to_pylist()) != {controller}:
+            return "its rows are not its chunk's (controller, index)"
+        if claim.get("sha256") != content_digest(table):
+            return "its contents do not match their checksum"
+        return None
 
     def write_part(self, controller: str, chunk: int, columns: dict[str, list]) -> None:
         import pyarrow as pa
@@ -117,19 +191,17 @@ class ResultStore:
 
         table = pa.table({name: pa.array(columns[name], type=self.schema.field(name).type) for name in self.schema.names},
                          schema=self.schema)
+        claim = {**self._claim(controller, chunk, table.num_rows), "sha256": content_digest(table)}
+        table = table.replace_schema_metadata({PART_KEY: json.dumps(claim, sort_keys=True)})
         _atomic(self.part_path(controller, chunk), lambda tmp: pq.write_table(table, tmp))
 
     # --- results -------------------------------------------------------------------
-    def rebuild(self, every: float = 0.0) -> Path | None:
-        """Write ``results.parquet`` from the parts (at most every ``every`` seconds)."""
-        now = time.monotonic()
-        if every and now - self._last_rebuild < every:
-            return None
-        self._last_rebuild = now
+    def rebuild(self) -> Path:
+        """Write ``results.parquet`` from the parts (once, at the end of a sweep)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        tables = [pq.read_table(self.part_path(c, k), schema=self.schema)
+        tables = [pq.read_table(self.part_path(c, k)).replace_schema_metadata(None).cast(self.schema)
                   for c in self.spec.controllers for k in range(self.spec.n_chunks())
                   if self.part_path(c, k).is_file()]
         table = pa.concat_tables(tables) if tables else self.schema.empty_table()

@@ -37,20 +37,25 @@ def find_ffmpeg() -> str:
     raise RenderError(f"no ffmpeg program found to write the video: {FFMPEG_HINT}")
 
 
-def _check_out(path: str | Path, suffix: str) -> Path:
+def _check_out(path: str | Path, suffix: str, made: str | Path | None = None) -> Path:
     path = Path(path)
     if path.suffix.lower() != suffix:
         raise InputError(f"{path}: the file name must end in {suffix}")
-    if not path.parent.is_dir():
+    coming = made is not None and path.parent.resolve() == Path(made).resolve()  # the command creates it first
+    if not path.parent.is_dir() and not coming:
         raise InputError(f"{path}: directory {path.parent} does not exist")
     if path.is_dir():
         raise InputError(f"{path} is a directory")
     return path
 
 
-def preflight(out: str | Path) -> Path:
-    """Check a video path and that an ffmpeg program exists, before any long work."""
-    out = _check_out(out, ".mp4")
+def preflight(out: str | Path, made: str | Path | None = None) -> Path:
+    """Check a video path and that an ffmpeg program exists, before any long work.
+
+    ``made``: a directory the command creates before it writes the video (``run --out D
+    --video D/video.mp4`` with a new ``D``).
+    """
+    out = _check_out(out, ".mp4", made)
     find_ffmpeg()
     return out
 

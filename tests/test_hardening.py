@@ -1,0 +1,107 @@
+"""Values the validators accept must run or fail cleanly; files are replaced only with --overwrite (issue 16).
+
+Each test is one of the failures an adversarial pass found, as it was found.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from nnsmc import outputs
+
+
+def _strict(text: str):
+    """json.loads that refuses NaN and Infinity, as strict parsers do."""
+    def bad(name):
+        raise ValueError(f"bare {name} in JSON")
+
+    return json.loads(text, parse_constant=bad)
+
+
+def test_check_surface_with_huge_gains_is_a_verdict_in_strict_json(run_cli):
+    for sets in (("c1=1e308", "c2=1e308"), ("alpha1=1e308", "alpha2=1e308"), ("c1=1e300",)):
+        args = [a for s in sets for a in ("--set", s)]
+        status, out, err = run_cli("check-surface", *args, "--json")
+        assert status == 1, err  # a surface that is not admissible: the verdict, exit 1
+        verdict = _strict(out)
+        assert verdict["stable"] is False and verdict["reason"]
+        assert "Traceback" not in err and "Warning" not in err
+
+
+def test_every_json_the_package_writes_is_strict(tmp_path):
+    path = outputs.write_json(tmp_path / "m.json", {"a": math.nan, "b": [math.inf, -math.inf, 1.5]})
+    assert _strict(path.read_text()) == {"a": None, "b": [None, None, 1.5]}
+    assert _strict(outputs.dumps({"x": float("nan")})) == {"x": None}
+
+
+def test_a_negative_seed_is_refused_before_any_work(run_cli, tmp_path):
+    for cmd in (("crosscheck", "--out", tmp_path / "cc"), ("reproduce", "--out", tmp_path / "rp")):
+        status, _, err = run_cli(*cmd, "--seed", "-1")
+        assert status == 2 and "--seed" in err and ("out of range" in err or ">= 0" in err)
+        assert not (tmp_path / "cc").exists() and not (tmp_path / "rp").exists()
+
+
+def test_config_that_is_a_directory_or_has_a_byte_order_mark(run_cli, tmp_path):
+    (tmp_path / "cfg").mkdir()
+    status, _, err = run_cli("run", "--config", tmp_path / "cfg", "--out", tmp_path / "r0")
+    assert status == 2 and "is a directory" in err and "not found" not in err
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b'\xef\xbb\xbfcontroller = "smc-sat"\nduration = 0.1\n')
+    status, out, err = run_cli("run", "--config", bom, "--out", tmp_path / "r1")
+    assert status == 0, err
+    assert _strict((tmp_path / "r1" / "config.json").read_text())["controller"] == "smc-sat"
+
+
+def test_a_huge_vector_is_not_echoed_whole(run_cli, tmp_path):
+    status, _, err = run_cli("run", "--x0", ",".join(["0.1"] * 200_000), "--out", tmp_path / "r")
+    assert status == 2 and "x0" in err and len(err) < 300, err[:400]
+
+
+def test_crosscheck_into_a_non_empty_directory_needs_overwrite(run_cli, tmp_path):
+    out = tmp_path / "cc"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    status, _, err = run_cli("crosscheck", "--out", out)
+    assert status == 2 and "--overwrite" in err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_run_overwrite_leaves_nothing_stale_and_keeps_the_users_files(run_cli, tmp_path):
+    out = tmp_path / "r"
+    status, _, err = run_cli("run", "--controller", "smc-sat", "--duration", "0.2", "--out", out,
+                             "--video", out / "video.mp4")
+    if status != 0 and "OpenGL" in err:
+        pytest.skip(f"no headless OpenGL here: {err.strip()}")
+    assert status == 0, err
+    assert (out / "video.mp4").is_file()
+    (out / "mine.txt").write_text("the user's")
+    status, _, err = run_cli("run", "--controller", "smc-sat", "--duration", "0.2", "--out", out, "--overwrite")
+    assert status == 0, err
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert names == ["config.json", "metrics.json", "mine.txt", "trajectory.csv"]  # no stale video.mp4
+
+
+def test_render_replaces_an_existing_file_only_with_overwrite(run_cli, tmp_path):
+    run_dir = tmp_path / "r"
+    assert run_cli("run", "--controller", "smc-sat", "--duration", "0.2", "--out", run_dir)[0] == 0
+    target = tmp_path / "v.mp4"
+    target.write_bytes(b"not a video, but the user's file")
+    small = ("--width", "64", "--height", "48")
+    status, _, err = run_cli("render", run_dir, "--out", target, *small)
+    assert status == 2 and "--overwrite" in err
+    assert target.read_bytes() == b"not a video, but the user's file"
+    status, _, err = run_cli("render", run_dir, "--out", target, *small, "--overwrite")
+    if status != 0 and "OpenGL" in err:
+        pytest.skip(f"no headless OpenGL here: {err.strip()}")
+    assert status == 0, err
+    assert target.read_bytes()[4:8] == b"ftyp"  # an MP4 now
+
+
+def test_worker_counts_and_seeds_out_of_range_are_usage_errors(run_cli, tmp_path):
+    for args in (("render", tmp_path, "--workers", "-3"),
+                 ("dmc", "--seed", str(2**40))):
+        status, _, err = run_cli(*args, "--out", tmp_path / "x") if args[0] != "dmc" else run_cli(*args)
+        assert status == 2 and "out of range" in err, (args, err)
