@@ -116,3 +116,11 @@ def _cleanup():
         if leaked is not None:
             mujoco.set_mjcb_passive(None)
             pytest.fail("a test left MuJoCo's process-wide passive callback installed")
+
+
+# Hypothesis budgets: "default" (CI and a plain pytest run) keeps the fuzz test small;
+# ``pytest --hypothesis-profile=long tests/test_fuzz.py`` runs it for a long time.
+from hypothesis import HealthCheck, settings as _hyp_settings  # noqa: E402
+
+_hyp_settings.register_profile("long", max_examples=3000, deadline=None,
+                               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

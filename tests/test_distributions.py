@@ -43,3 +43,22 @@ def test_intervals_that_reach_the_mean_keep_their_draws():
     for _ in range(200):
         old = 0.1 + 0.2 * float(ndtri(rng1.uniform(ndtr((-0.3 - 0.1) / 0.2), ndtr((0.4 - 0.1) / 0.2))))
         assert truncated_normal(0.1, 0.2, -0.3, 0.4, float(rng2.random())) == min(max(old, -0.3), 0.4)
+
+
+def test_a_huge_grid_stays_symbolic_and_gives_linspace_values(run_cli, tmp_path):
+    from nnsmc.sweep.distributions import GRID_INLINE, parse_dist
+
+    d = parse_dist("M", {"dist": "grid", "low": 16.0, "high": 24.0, "num": 10**12})
+    assert d.symbolic and d.as_data() == {"dist": "grid", "low": 16.0, "high": 24.0, "num": 10**12}
+    assert len(d.values) == 10**12 and d.values[10**12 - 1] == 24.0 and d.support() == (16.0, 24.0)
+    ref = np.linspace(-3.3, 7.7, 12345)
+    small = parse_dist("x", {"dist": "grid", "low": -3.3, "high": 7.7, "num": 12345})
+    assert small.symbolic and all(small.values[j] == ref[j] for j in range(0, 12345, 7))
+    inline = parse_dist("x", {"dist": "grid", "low": 0.0, "high": 1.0, "num": GRID_INLINE})
+    assert not inline.symbolic and inline.values == tuple(np.linspace(0.0, 1.0, GRID_INLINE))  # digest unchanged
+    spec = tmp_path / "g.toml"
+    spec.write_text('n = 3\ncontrollers = ["smc-sat"]\nduration = 0.1\n[randomize]\n'
+                    'M = { dist = "grid", low = 16.0, high = 24.0, num = 1000000000 }\n')
+    status, _, err = run_cli("sweep", "--spec", spec, "--no-progress", "--out", tmp_path / "sw")
+    assert status == 0, err
+    assert (tmp_path / "sw" / "manifest.json").stat().st_size < 5000  # was 6.5 GB after 20 s

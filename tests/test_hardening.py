@@ -105,3 +105,68 @@ def test_worker_counts_and_seeds_out_of_range_are_usage_errors(run_cli, tmp_path
                  ("dmc", "--seed", str(2**40))):
         status, _, err = run_cli(*args, "--out", tmp_path / "x") if args[0] != "dmc" else run_cli(*args)
         assert status == 2 and "out of range" in err, (args, err)
+
+
+def test_inf_for_an_integer_in_toml_is_bad_input(run_cli, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('controller = "iansmc"\nduration = 0.1\n[params]\nrbf_nodes = inf\n')
+    status, _, err = run_cli("run", "--config", cfg, "--out", tmp_path / "r")
+    assert status == 2 and "rbf_nodes" in err and "finite" in err
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("content", [bytes(range(256)) * 8, b"t,y,y_dot,theta,theta_dot,u\n"])
+def test_render_of_a_binary_or_header_only_trajectory_is_bad_input(run_cli, tmp_path, content):
+    assert run_cli("run", "--duration", "0.1", "--out", tmp_path / "ok")[0] == 0
+    d = tmp_path / "broken"
+    d.mkdir()
+    (d / "trajectory.csv").write_bytes(content)
+    (d / "config.json").write_text((tmp_path / "ok" / "config.json").read_text())
+    status, _, err = run_cli("render", d, "--out", tmp_path / "v.mp4")
+    assert status == 2 and "trajectory" in err and "internal error" not in err
+    assert not (tmp_path / "v.mp4").exists()
+
+
+def test_a_run_that_stops_at_t0_with_video_is_a_diverged_run_not_bad_input(run_cli, tmp_path):
+    out = tmp_path / "r"
+    status, stdout, err = run_cli("run", "--controller", "smc-sat", "--x0", "0,0,3,0", "--duration", "0.1",
+                                  "--out", out, "--video", out / "v.mp4")
+    assert status == 1, err  # it ran and diverged: exit 1, its files written
+    assert (out / "trajectory.csv").is_file() and "no video" in stdout and not (out / "v.mp4").exists()
+
+
+def test_sweep_report_of_a_broken_manifest_and_of_an_all_diverged_sweep(run_cli, tmp_path):
+    import shutil
+
+    out = tmp_path / "sw"
+    status, _, err = run_cli("sweep", "--controller", "smc-sat", "--n", "4", "--set", "duration=0.2",
+                             "--randomize", "theta0=uniform:2,2.5", "--no-progress", "--out", out)
+    assert status == 0, err
+    status, _, err = run_cli("sweep-report", out)  # every run diverged at t = 0
+    assert status == 0 and "Warning" not in err, err
+    for text in ("{}", '{"spec": 5, "digest": 3}', "[1, 2"):
+        bad = tmp_path / f"bad{len(text)}"
+        shutil.copytree(out, bad)
+        (bad / "manifest.json").write_text(text)
+        status, _, err = run_cli("sweep-report", bad)
+        assert status in (1, 2) and "manifest" in err and "internal error" not in err, err
+
+
+def test_the_python_api_takes_what_python_users_pass_and_names_what_it_refuses():
+    import types
+
+    import numpy as np
+
+    from nnsmc import resolve
+
+    assert resolve(x0=np.array([0.0, 0.0, 0.2, 0.0])).run["x0"].value == (0.0, 0.0, 0.2, 0.0)
+    assert resolve(sets=types.MappingProxyType({"M": 21.0})).nominal_params().M == 21.0
+    assert resolve(sets={"M": np.float64(22.0)}).nominal_params().M == 22.0
+    with pytest.raises(TypeError, match="sets"):
+        resolve(sets=[("M", 21.0)])
+    with pytest.raises(TypeError, match="run_values"):
+        resolve(run_values=0.5)
+    with pytest.raises(TypeError, match="controller"):
+        resolve(controller=3)
+    with pytest.raises(ValueError, match="x0"):
+        resolve(x0=np.zeros((2, 2)))

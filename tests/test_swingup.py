@@ -166,3 +166,19 @@ def test_swingup_section_plumbing(tmp_path, monkeypatch):
     assert "No video: skipped" in md
     assert made == [("figures/swingup.png", made[0][1])] and (tmp_path / "figures" / "swingup.png").is_file()
     assert (tmp_path / "runs" / "swingup-iansmc-m1.2-mujoco" / "trajectory.csv").is_file()
+
+
+def test_swingup_section_renders_nothing_when_videos_are_off(tmp_path, monkeypatch):
+    """``reproduce --no-video`` rendered the swing-up video anyway (issue 16)."""
+    from nnsmc.report import compare
+    from nnsmc.report import swingup as section
+
+    monkeypatch.setattr(section, "CATCHERS", ("iansmc",))
+
+    def must_not_render(*args, **kwargs):
+        raise AssertionError("a video was rendered with videos off")
+
+    monkeypatch.setattr(compare, "compare_video", must_not_render)
+    md, made = section.swingup_section(tmp_path, workers=1, videos=False)
+    assert "No video: videos are off" in md and not (tmp_path / "videos").exists()
+    assert [f for f, _ in made] == ["figures/swingup.png"]

@@ -230,6 +230,15 @@ def resolve(
     force : bool
         Accept controller gains of the wrong sign (they must still be finite).
     """
+    from collections.abc import Mapping
+
+    for arg, value in (("sets", sets), ("run_values", run_values)):
+        if value is not None and not isinstance(value, Mapping):
+            raise TypeError(f"resolve({arg}=...) takes a mapping of parameter name -> value, "
+                            f"not {type(value).__name__}")
+    for arg, value in (("plant", plant), ("controller", controller), ("scenario", scenario), ("design", design)):
+        if value is not None and not isinstance(value, str):
+            raise TypeError(f"resolve({arg}=...) takes a name (str), not {type(value).__name__}")
     toml = read_toml(config_file) if config_file is not None else {}
     file_params = dict(toml.get("params", {}))
 
@@ -325,7 +334,7 @@ def resolve(
     for name, value in (("control_period", cfg.run["control_period"].value), ("delay", cfg.disturbance["delay"].value)):
         if value:
             ratio = value / dt
-            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            if not ratio < 1e15 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
                 raise InputError(f"{name} = {value!r} is not allowed: it must be an integer multiple of dt = {dt!r}")
     cfg.scenario_obj()  # validates the disturbance and push terms
     cfg.faults_obj()

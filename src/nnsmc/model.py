@@ -72,6 +72,20 @@ class CartPoleParams:
             raise InputError(f"J = {self.J!r} is not allowed: it must be a finite number >= 0")
         if self.l is not None:
             _check_positive("l", self.l)
+        # The model divides by det M(q) = (M + m) I - (m l cos θ)² and by m l: values so small or
+        # large that these under- or overflow in floating point are refused here, not found later
+        # as a division by zero.  Checked at θ = 0, where (m l)² is largest.
+        try:
+            ml, inertia = self.m * self.lc, self.hinge_inertia  # ** raises OverflowError where * gives inf
+            det = (self.M + self.m) * inertia - ml * ml
+            products = (ml, inertia, (self.M + self.m) * inertia, ml * ml * self.g, (self.M + self.m) * ml * self.g, det)
+        except OverflowError:
+            products, det, inertia = (math.inf,), 0.0, 1.0
+        # det is a difference: below a few ulps of (M + m) I it is rounding noise (M << m: M + m == m)
+        if not all(math.isfinite(v) and v > 2.2e-308 for v in products) or not det > 1e-15 * (self.M + self.m) * inertia:
+            raise InputError(f"the plant M = {self.M:g}, m = {self.m:g}, L = {self.L:g}, l = {self.lc:g}, J = {self.J:g}, "
+                             f"g = {self.g:g} is outside what floating point can step: its mass matrix or m l g "
+                             f"under- or overflows")
 
     @property
     def lc(self) -> float:

@@ -13,12 +13,14 @@ import json
 import math
 import os
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
 from .errors import InputError, RunFailed
+from .params import shown
 
 
 WRITTEN = ".nnsmc-written"  # a prepared directory's list of the files nnsmc wrote into it
@@ -177,15 +179,21 @@ def read_trajectory(path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"trajectory not found: {path}")
-    with open(path, encoding="utf-8") as fh:
-        header = fh.readline().strip()
-        if not header.startswith("t,y,y_dot,theta,theta_dot,u"):
-            raise InputError(f"{path} is not an nnsmc trajectory (unexpected header)")
-        try:
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
-        except ValueError as exc:
-            raise InputError(f"{path} is not a readable trajectory: {exc}") from None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline().strip()
+            if not header.startswith("t,y,y_dot,theta,theta_dot,u"):
+                raise InputError(f"{path} is not an nnsmc trajectory (unexpected header)")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "input contained no data": said below
+                data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except UnicodeDecodeError:
+        raise InputError(f"{path} is not an nnsmc trajectory (not text)") from None
+    except ValueError as exc:
+        raise InputError(f"{path} is not a readable trajectory: {shown(str(exc))}") from None
     columns = tuple(header.split(","))
+    if data.size == 0:
+        raise InputError(f"{path} has a header and no rows: nothing to show")
     if data.shape[1] != len(columns):
         raise InputError(f"{path}: {data.shape[1]} columns of data for {len(columns)} names")
     return columns, data
@@ -197,7 +205,7 @@ def read_json(path: str | Path) -> Any:
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"file not found: {path}") from None
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise RunFailed(f"{path} is not valid JSON: {exc}") from None
 
 

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .errors import InputError
 
 SOURCES = ("paper", "chosen", "user")
@@ -44,6 +46,9 @@ class Param:
         Allowed values of a ``str`` parameter.
     optional : bool
         ``None`` (written ``none`` on the command line) is allowed.
+    high : float, optional
+        Largest value the code can run (inclusive): beyond it the memory or the time of a
+        run is out of reach, so the value is bad input rather than a crash later.
     """
 
     default: Any
@@ -54,6 +59,7 @@ class Param:
     choices: tuple[str, ...] = ()
     optional: bool = False
     gain: bool = False  # a controller gain: --force accepts the wrong sign
+    high: float | None = None
 
     def parse(self, name: str, raw: Any, relax_sign: bool = False) -> Any:
         """Convert ``raw`` (a string from the CLI or a TOML value) and validate it.
@@ -82,6 +88,8 @@ class Param:
             raise InputError(f"{name} = {shown(raw)} is not allowed: it must be a number")
         try:
             value = int(raw) if self.kind == "int" else float(raw)
+        except OverflowError:  # int(inf), e.g. ``rbf_nodes = inf`` in TOML
+            raise InputError(f"{name} = {shown(raw)} is not allowed: it must be finite") from None
         except (TypeError, ValueError):
             kind = "an integer" if self.kind == "int" else "a number"
             raise InputError(f"{name} = {shown(raw)} is not allowed: it must be {kind}") from None
@@ -105,10 +113,14 @@ class Param:
         if rule is not None and not rule[0]:
             raise InputError(f"{name} = {value!r} is not allowed: it must be {rule[1]}"
                              + (" (a gain of the wrong sign needs --force)" if self.gain else ""))
+        if self.high is not None and value > self.high:
+            raise InputError(f"{name} = {value!r} is not allowed: it must be <= {self.high:g}")
 
 
 def parse_vector(name: str, raw: Any, length: int) -> tuple[float, ...]:
     """Parse ``"a,b,c,d"`` (or a TOML list) into ``length`` finite floats."""
+    if isinstance(raw, np.ndarray):  # what Python users pass for a state
+        raw = raw.tolist() if raw.ndim == 1 else raw
     items = raw.split(",") if isinstance(raw, str) else list(raw) if isinstance(raw, (list, tuple)) else None
     if items is None or len(items) != length:
         raise InputError(f"{name} = {shown(raw)} is not allowed: it must be {length} comma-separated numbers")

@@ -67,7 +67,9 @@ def main(args: argparse.Namespace) -> int:
     outputs.write_run(out, result)
     print(summary(result))
     print(f"  wrote {out}/trajectory.csv, metrics.json, config.json")
-    if args.video:
+    if args.video and len(result.data) < 2:
+        print(f"  no video: the run stopped at t = {result.t[-1]:g} s, before its first step")
+    elif args.video:
         info = video.render_run(video.RunRecord.from_result(result), args.video)
         outputs.note_written(out, args.video)
         print(f"  wrote {info['path']} ({info['frames']} frames, {info['seconds']:.2f} s of video)")

@@ -43,7 +43,8 @@ class IANSMC(HierarchicalSMC):
         "eta1": Param(1.0, "chosen", "adaptation gain of the weights W (larger values over-learn during the reaching phase, see docs/design.md)", check="positive"),
         "eta2": Param(1.0, "chosen", "adaptation gain of the centres m", check="nonneg"),
         "eta3": Param(1.0, "chosen", "adaptation gain of the widths sigma", check="nonneg"),
-        "rbf_nodes": Param(5, "chosen", "number k of hidden nodes", kind="int", check="positive"),
+        "rbf_nodes": Param(5, "chosen", "number k of hidden nodes (at most 10 000: a node costs a few ns a step, "
+                           "and more would make a 20 s run take many minutes)", kind="int", check="positive", high=10_000),
         "rbf_span": Param(1.0, "chosen", "initial centres evenly spaced on [-span, span] (units of S)", check="positive"),
         "rbf_width": Param(0.5, "chosen", "initial width sigma of every node (units of S)", check="positive"),
         "rbf_w0": Param(0.0, "chosen", "initial weight of every node (no offline learning)"),

@@ -216,8 +216,6 @@ def _holds_until(points: list[dict[str, Any]]) -> str:
 
 def friction_section(out_dir: str | Path, workers: int = 1, videos: bool = True) -> tuple[str, list[tuple[str, str]]]:
     """Run the bisections, the comparison and the end-stop run; return ``(markdown, [(file, caption), ...])``."""
-    from ..errors import RenderError
-
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     results = _run_all(out, workers)
@@ -226,18 +224,13 @@ def friction_section(out_dir: str | Path, workers: int = 1, videos: bool = True)
     damp = {c: studies[(c, "hinge_damping")] for c in CONTROLLERS}
     stop = next(r for r in results if "dir" in r)
     made = _figures(out, studies, stop)
-    video_note = ""
-    try:
-        if not videos:
-            raise RenderError("videos are off (--no-video)")
-        from .video import VideoSettings, render_run
+    from .video import VideoSettings, optional_video, render_run
 
-        (out / "videos").mkdir(exist_ok=True)
-        vid = "videos/end_stop.mp4"
-        render_run(stop["dir"], out / vid, VideoSettings(width=480, height=360, workers=workers))
-        made.append((vid, f"{END_STOP_CONTROLLER} hits the end stop at {END_STOPS:g} m (MuJoCo contact)"))
-    except RenderError as exc:
-        video_note = f"(No video: {exc}.)"
+    settings = VideoSettings(width=480, height=360, workers=workers)
+    why = optional_video(videos, out, "end_stop.mp4", lambda path: render_run(stop["dir"], path, settings))
+    if why is None:
+        made.append(("videos/end_stop.mp4", f"{END_STOP_CONTROLLER} hits the end stop at {END_STOPS:g} m (MuJoCo contact)"))
+    video_note = "" if why is None else f"(No video: {why}.)"
 
     sm = stop["metrics"]
     lines = [

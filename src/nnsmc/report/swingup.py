@@ -109,8 +109,6 @@ def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) 
     Paths in the markdown and the list are relative to ``out_dir``.  Without an
     OpenGL backend or ffmpeg the video is left out and the markdown says why.
     """
-    from ..errors import RenderError
-
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     recs = _run_all(out, workers)
@@ -121,20 +119,16 @@ def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) 
     fig_caption = ("Swing-up from hanging caught by IANSMC: |wrap(θ)| (green: the 0.05 rad band), cart position, "
                    "force and the pendulum's energy, both plants, first 10 s")
     made.append((fig_name, fig_caption))
-    video_note = ""
-    try:
-        if not videos:
-            raise RenderError("videos are off (--no-video)")
-        from .compare import compare_video
-        from .video import VideoSettings
+    from .compare import compare_video
+    from .video import VideoSettings, optional_video
 
-        (out / "videos").mkdir(exist_ok=True)
-        vid = "videos/swingup_iansmc.mp4"
-        dirs = [out / "runs" / run_id("iansmc", "mujoco"), out / "runs" / run_id("iansmc", "analytic")]
-        compare_video(dirs, out / vid, VideoSettings(width=480, height=360, end=VIDEO_END, workers=workers), ghost=True)
-        made.append((vid, f"Swing-up and IANSMC catch on MuJoCo, the analytic run as a ghost, first {VIDEO_END:g} s"))
-    except RenderError as exc:
-        video_note = f"\n(No video: {exc}.)\n"
+    dirs = [out / "runs" / run_id("iansmc", "mujoco"), out / "runs" / run_id("iansmc", "analytic")]
+    settings = VideoSettings(width=480, height=360, end=VIDEO_END, workers=workers)
+    why = optional_video(videos, out, "swingup_iansmc.mp4", lambda path: compare_video(dirs, path, settings, ghost=True))
+    if why is None:
+        made.append(("videos/swingup_iansmc.mp4",
+                     f"Swing-up and IANSMC catch on MuJoCo, the analytic run as a ghost, first {VIDEO_END:g} s"))
+    video_note = "" if why is None else f"\n(No video: {why}.)\n"
 
     lines = [
         "## Swing-up from hanging (beyond the paper)",

@@ -49,6 +49,27 @@ def _numbers(where: str, key: str, raw: Any) -> tuple[float, ...]:
     return tuple(_number(where, key, v) for v in raw)
 
 
+GRID_INLINE = 1000  # a grid of at most this many points is written out in the manifest (its digest stays)
+
+
+class Linspace:
+    """``numpy.linspace(low, high, num)`` one value at a time: ``len`` and indexing, never expanded."""
+
+    def __init__(self, low: float, high: float, num: float) -> None:
+        self.low, self.high, self.num = float(low), float(high), int(num)
+        self.step = (self.high - self.low) / (self.num - 1) if self.num > 1 else 0.0
+
+    def __len__(self) -> int:
+        return self.num
+
+    def __getitem__(self, j: int) -> float:
+        if not 0 <= j < self.num:
+            raise IndexError(j)
+        if j == self.num - 1 and self.num > 1:
+            return self.high  # numpy sets the endpoint exactly
+        return float(j * self.step + self.low)  # numpy's arithmetic: arange(num) * step + start
+
+
 @dataclass(frozen=True)
 class Dist:
     """One parameter's distribution.
@@ -61,7 +82,8 @@ class Dist:
 
     kind: str
     args: tuple[float, ...]
-    n_values: int = 0  # choice: how many of args are values (the rest are weights)
+    n_values: int = 0  # choice: how many of args are values (the rest are weights); grid: -1 = symbolic
+    # (a grid of more than GRID_INLINE points stays (low, high, num): it is never expanded)
 
     @property
     def random(self) -> bool:
@@ -69,9 +91,16 @@ class Dist:
         return self.kind not in ("fixed", "grid")
 
     @property
-    def values(self) -> tuple[float, ...]:
+    def symbolic(self) -> bool:
+        """A grid kept as ``(low, high, num)`` (:class:`Linspace` gives its values one at a time)."""
+        return self.kind == "grid" and self.n_values == -1
+
+    @property
+    def values(self) -> Any:
         if self.kind == "choice":
             return self.args[: self.n_values]
+        if self.symbolic:
+            return Linspace(*self.args)
         if self.kind in ("grid", "fixed"):
             return self.args
         raise AttributeError(f"a {self.kind} distribution has no list of values")
@@ -82,6 +111,8 @@ class Dist:
             return self.args[0], self.args[1]
         if self.kind == "normal":
             return self.args[2], self.args[3]
+        if self.symbolic:
+            return self.args[0], self.args[1]
         vals = self.values
         return min(vals), max(vals)
 
@@ -124,6 +155,8 @@ class Dist:
             if len(a) > self.n_values:
                 out["weights"] = list(a[self.n_values:])
             return out
+        if self.symbolic:
+            return {"dist": k, "low": a[0], "high": a[1], "num": int(a[2])}
         return {"dist": k, "values": list(a)}
 
     def describe(self) -> str:
@@ -138,6 +171,8 @@ class Dist:
             return f"N({a[0]:g}, {a[1]:g}²){trunc}"
         if k == "choice":
             return "one of {" + ", ".join(f"{v:g}" for v in self.values) + "}"
+        if self.symbolic:
+            return f"grid of {int(a[2])} from {a[0]:g} to {a[1]:g}"
         if k == "grid":
             return "grid {" + ", ".join(f"{v:g}" for v in a) + "}"
         return f"{a[0]:g}"
@@ -232,6 +267,8 @@ def parse_dist(name: str, raw: Any) -> Dist:
             raise InputError(f"{where}: num = {num!r} is not allowed: it must be an integer >= 1")
         if num > 1 and not lo < hi:
             raise InputError(f"{where}: empty range: low = {lo:g} must be < high = {hi:g}")
+        if num > GRID_INLINE:
+            return Dist(kind, (lo, hi, float(num)), -1)
         return Dist(kind, tuple(float(v) for v in np.linspace(lo, hi, num)))
     return Dist("fixed", (_number(where, "value", raw["value"]),))
 

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 
 from .. import outputs
+from ..errors import InputError
+from ..params import shown
 from ..outputs import write_figure
 from .spec import SweepSpec, build_spec
 from .store import SPEC_FILE, read_results
@@ -62,9 +64,15 @@ def summary_table(df, spec: SweepSpec) -> list[dict[str, Any]]:
                      "high": hi, "diverged": int(sub.diverged.sum()),
                      "y_late_median": float(np.median(ye)) if ye.size else math.nan,
                      "y_late_p95": float(np.quantile(ye, 0.95)) if ye.size else math.nan,
-                     "theta_max": float(np.nanmax(sub.theta_max.to_numpy(dtype=float))) if n else math.nan,
-                     "u_max": float(np.nanmax(sub.u_max.to_numpy(dtype=float))) if n else math.nan})
+                     "theta_max": _finite_max(sub.theta_max), "u_max": _finite_max(sub.u_max)})
     return rows
+
+
+def _finite_max(column) -> float:
+    """The largest finite value, NaN when there is none (every run diverged at t = 0): no warning."""
+    v = column.to_numpy(dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else math.nan
 
 
 def worst_runs(df, controller: str, k: int):
@@ -191,7 +199,13 @@ def write_report(out: str | Path, worst: int = 5) -> dict[str, Any]:
     """Write ``REPORT.md`` and ``figures/*.png`` of the sweep in ``out``."""
     out = Path(out)
     df, manifest = read_results(out)
-    spec = build_spec(manifest["spec"])
+    try:
+        spec = build_spec(manifest["spec"])
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:  # an edited manifest; InputError passes
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"{out / 'manifest.json'}: its spec is not a sweep spec ({type(exc).__name__}: "
+                         f"{shown(str(exc))})") from None
     figs_dir = out / "figures"
     figs_dir.mkdir(exist_ok=True)
     rows = summary_table(df, spec)

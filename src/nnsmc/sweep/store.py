@@ -232,11 +232,16 @@ def read_results(out: str | Path):
         raise InputError(f"{out} has no {RESULTS} yet (is the sweep still running?)")
     import pandas as pd
 
+    manifest = outputs.read_json(out / MANIFEST)
+    kinds = {"spec": dict, "digest": str, "versions": dict}
+    bad = [k for k, t in kinds.items() if not isinstance(manifest, dict) or not isinstance(manifest.get(k), t)]
+    if bad:
+        raise InputError(f"{out / MANIFEST} is not an nnsmc sweep manifest (missing or malformed: {', '.join(bad)})")
     try:
         df = pd.read_parquet(path)
     except Exception as exc:
         raise RunFailed(f"cannot read {path}: {exc}") from None
-    return df, outputs.read_json(out / MANIFEST)
+    return df, manifest
 
 
 def deterministic_columns(columns: list[str]) -> list[str]:

@@ -72,6 +72,7 @@ from .frames import (  # noqa: F401
 )
 from .files import (  # noqa: F401
     find_ffmpeg,
+    optional_video,
     grid,
     poster_times,
     preflight,

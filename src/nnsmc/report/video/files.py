@@ -149,3 +149,19 @@ def render_run(source: str | Path | RunRecord, out: str | Path, settings: VideoS
     settings = settings or VideoSettings()
     job = make_job([record], settings)
     return write_video(job, out, workers=settings.workers, backend=settings.gl)
+
+
+def optional_video(enabled: bool, out_dir: Path, name: str, render: Any) -> str | None:
+    """``render(out_dir / "videos" / name)`` for a report section; ``None`` or why there is no video.
+
+    Off (``reproduce --no-video``) or impossible here (no OpenGL, no ffmpeg: :class:`RenderError`),
+    the section says so in its text instead of failing.
+    """
+    if not enabled:
+        return "videos are off (--no-video)"
+    try:
+        (Path(out_dir) / "videos").mkdir(exist_ok=True)
+        render(Path(out_dir) / "videos" / name)
+    except RenderError as exc:
+        return str(exc)
+    return None

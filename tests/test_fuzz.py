@@ -1,0 +1,116 @@
+"""Random command lines from the documented options and values (issue 16): in range, at the edges,
+and just beyond.  Every outcome is exit 0, 1 or 2, never a traceback or an internal error, and an
+exit 2 leaves nothing behind.
+
+The CI budget is small (``FUZZ_EXAMPLES``); ``pytest --hypothesis-profile=long tests/test_fuzz.py``
+draws thousands.  Durations stay short so that each case is a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+# per test: 40 in CI; the "long" profile (tests/conftest.py) raises it (the profile is loaded before this import)
+FUZZ_EXAMPLES = settings.get_profile("long").max_examples if settings.get_current_profile_name() == "long" else 40
+_counter = itertools.count()
+
+NUMBERS = ["0", "-0", "1", "-1", "0.5", "2", "1e-320", "1e-300", "1e-12", "1e12", "1e300", "1e308", "2e308",
+           "nan", "inf", "-inf", "abc", "", "0x10", "1_000"]
+CONTROLLERS = ["none", "sine", "smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc", "swingup", "pid"]
+SETS = ["M", "m", "L", "g", "J", "l", "d1", "d2_amp", "d2_omega", "fu1_gain", "eta", "phi", "eta1", "K", "gamma",
+        "rbf_nodes", "rbf_per_dim", "rbf_width", "sigma_min", "u_max", "amplitude", "omega", "C", "k1",
+        "noise_theta", "delay", "force_limit", "push_force", "push_time", "control_period", "theta_limit", "kp"]
+
+
+def _no_partial_files(out):
+    return not out.exists() or not any(out.iterdir())
+
+
+def _check(status, err, out):
+    assert status in (0, 1, 2), (status, err)
+    assert "Traceback" not in err and "internal error" not in err, err
+    if status == 2:
+        assert _no_partial_files(out), sorted(p.name for p in out.iterdir())
+        assert err.strip().count("\n") == 0, err  # one line
+
+
+run_args = st.fixed_dictionaries({}, optional={
+    "--plant": st.sampled_from(["analytic", "mujoco", "gazebo"]),
+    "--controller": st.sampled_from(CONTROLLERS),
+    "--scenario": st.sampled_from(["none", "matched", "unmatched", "windy"]),
+    "--mass-scale": st.sampled_from(NUMBERS),
+    "--duration": st.sampled_from(["0.02", "0.05", "0.001", "0", "-1", "1e-9", "abc", "0.0205"]),
+    "--dt": st.sampled_from(["0.001", "0.002", "0.0005", "0", "-0.001", "1e-300", "nan", "2", "abc"]),
+    "--x0": st.sampled_from(["0,0,0.1,0", "0,0,3.2,0", "0,0,nan,0", "1e308,0,0,0", "0,0", "0,0,0,0,0",
+                             "a,b,c,d", "0,0,1e-320,0"]),
+    "--yd": st.sampled_from(NUMBERS),
+    "--seed": st.sampled_from(["0", "1", "-1", str(2**64), "x"]),
+    "--design": st.sampled_from(["default", "paper", "fancy"]),
+})
+set_args = st.lists(st.tuples(st.sampled_from(SETS), st.sampled_from(NUMBERS)), max_size=3)
+
+
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(opts=run_args, sets=set_args)
+def test_fuzz_run(run_cli, tmp_path, opts, sets):
+    out = tmp_path / f"out{next(_counter)}"
+    argv = ["run", "--out", out]
+    for k, v in opts.items():
+        argv += [k, v]
+    if "--duration" not in opts:
+        argv += ["--duration", "0.05"]
+    for k, v in sets:
+        argv += ["--set", f"{k}={v}"]
+    status, _, err = run_cli(*argv)
+    _check(status, err, out)
+
+
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(c=st.lists(st.sampled_from(["--c1", "--c2", "--alpha1", "--alpha2"]), max_size=4, unique=True),
+       values=st.lists(st.sampled_from(NUMBERS), min_size=4, max_size=4), sets=set_args,
+       design=st.sampled_from([None, "default", "paper", "fancy"]), as_json=st.booleans())
+def test_fuzz_check_surface(run_cli, tmp_path, c, values, sets, design, as_json):
+    argv = ["check-surface"]
+    for name, v in zip(c, values):
+        argv += [name, v]
+    for k, v in sets:
+        argv += ["--set", f"{k}={v}"]
+    if design:
+        argv += ["--design", design]
+    if as_json:
+        argv.append("--json")
+    status, out, err = run_cli(*argv)
+    _check(status, err, tmp_path / "nothing")
+    if as_json and status in (0, 1):
+        import json
+
+        json.loads(out, parse_constant=lambda name: pytest.fail(f"bare {name} in JSON"))
+
+
+@settings(max_examples=FUZZ_EXAMPLES // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(n=st.sampled_from(["1", "2", "0", "-1", "1e9", "x"]),
+       controller=st.sampled_from(["smc-sat", "iansmc", "pid"]),
+       randomize=st.lists(st.sampled_from(
+           ["M=uniform:16,24", "M=uniform:24,16", "m=uniform:-1,2", "theta0=normal:0,1,9,10",
+            "M=loguniform:1e-300,1e300", "L=uniform:1e-320,1e-319", "M=grid:16,20,24", "Q=uniform:0,1",
+            "M=cauchy:0,1", "d2_phase=uniform:0,6.283", "M=uniform:1e300,1e308"]), max_size=2),
+       sets=st.lists(st.tuples(st.sampled_from(["duration", "dt", "mass_scale", "eta"]),
+                               st.sampled_from(["0.02", "0.05", "0", "-1", "nan", "1e-300"])), max_size=2))
+def test_fuzz_sweep(run_cli, tmp_path, n, controller, randomize, sets):
+    out = tmp_path / f"sw{next(_counter)}"
+    argv = ["sweep", "--controller", controller, "--n", n, "--no-progress", "--workers", "1", "--out", out]
+    for r in randomize:
+        argv += ["--randomize", r]
+    if not any(k == "duration" for k, _ in sets):
+        argv += ["--set", "duration=0.02"]
+    for k, v in sets:
+        argv += ["--set", f"{k}={v}"]
+    status, _, err = run_cli(*argv)
+    _check(status, err, out)
