@@ -183,8 +183,11 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     # Whole stretches of the loop run compiled (kernels.run_one: the same law and plant step,
     # the same checks) when the plant and the law can, and there are no faults to apply;
     # the Python steps below run the rest: a failing step, nnsmc's first call, Python laws.
-    compiled_steps = getattr(plant, "run_compiled", None) if compiled and sense is None and act is None else None
-    law_of = getattr(controller, "fast", None)  # any object with __call__ and signals may be a controller
+    # Decided once: asked every step, a Python law or a plant that cannot compile would pay for the question.
+    compiles = compiled and sense is None and act is None and bool(getattr(plant, "compiles", False)) and \
+        bool(getattr(type(controller), "has_compiled_law", lambda: False)())  # any callable with signals may control
+    compiled_steps = plant.run_compiled if compiles else None
+    law_of = controller.fast if compiles else None
     rec = np.empty((0, width))
     u_held = np.zeros(1)
     u = u_cmd = 0.0
@@ -193,7 +196,7 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     k = 0
     try:
         while True:
-            law = law_of() if compiled_steps is not None and law_of is not None and fault is None else None
+            law = law_of() if compiled_steps is not None and fault is None else None
             if law is not None:
                 if not len(rec):
                     rec = np.empty((n_steps + 1, width))
@@ -202,6 +205,8 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
                 sig = np.array(controller.signals, dtype=float)
                 done = compiled_steps(k, n_steps, law, u_held, sig, rec, th_lim=lim, rail=rail_lim,
                                       control_every=control_every)
+                if done is None:  # the plant could not after all: Python from here on
+                    compiled_steps = None
             else:
                 done = None
             if done is not None:

@@ -175,11 +175,16 @@ class AnalyticPlant:
     def state(self) -> State:
         return self._x
 
+    @property
+    def compiles(self) -> bool:
+        """Whether :meth:`run_compiled` can step this plant (RK4; the Euler integrator is Python)."""
+        return self.integrator == "rk4"
+
     def run_compiled(self, k0: int, k_last: int, law: tuple, u: Arr, sig: Arr, rec: Arr, *, th_lim: float,
                      rail: float, control_every: int) -> tuple[int, int] | None:
         """Steps ``k0 .. k_last`` of :func:`nnsmc.runner.simulate` in compiled code
         (:func:`nnsmc.kernels.run_one`), or ``None``: the Euler integrator steps in Python."""
-        if self.integrator != "rk4":
+        if not self.compiles:
             return None
         one = self._one
         k, how = kernels.run_one(False, *NO_MUJOCO, one.P, one.X, *one.scen.flags, k0, k_last, control_every,

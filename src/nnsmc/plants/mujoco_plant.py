@@ -237,15 +237,21 @@ class MujocoPlant:
         if self._stops:
             self._record_contacts()
 
+    @property
+    def compiles(self) -> bool:
+        """Whether :meth:`run_compiled` can step this plant: the twin's layout, unmapped, no end stops."""
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        return not (self._mapped or self._stops or self.model.nu != 1 or mujoco.mj_stateSize(self.model, full) != 5)
+
     def run_compiled(self, k0: int, k_last: int, law: tuple, u: np.ndarray, sig: np.ndarray, rec: np.ndarray, *,
                      th_lim: float, rail: float, control_every: int) -> tuple[int, int] | None:
         """Steps ``k0 .. k_last`` of :func:`nnsmc.runner.simulate` in compiled code
         (:func:`nnsmc.kernels.run_one`: ``mj_step`` from numba), or ``None`` when this plant's
         step needs Python: a mapped model or actuator limit, end stops (contacts are recorded
         per step), or a state other than the twin's ``(time, qpos[2], qvel[2])``."""
-        full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        if self._mapped or self._stops or self.model.nu != 1 or mujoco.mj_stateSize(self.model, full) != 5:
+        if not self.compiles:
             return None
+        full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
         from .. import kernels
         from .analytic import NO_ANALYTIC
         from .mujoco_native import mujoco_functions
