@@ -10,14 +10,16 @@ sweep:
   (:mod:`nnsmc.plants.analytic`), and MuJoCo's disturbance callback calls
   :func:`scenario_accel` too (:mod:`nnsmc.plants.mujoco_disturbance`);
 * each control law as one function of one trial (``_smc``, ``_iansmc``, ...),
-  inlined into its batched loop (``smc``, ...: a sweep) and into its one-trial
+  inlined into :func:`law` (every trial of a batch: a sweep) and into its one-trial
   entry (``smc_one``, ...: the controller of ``nnsmc run``, which also gets the
-  signals), so a sweep trial and its single run compute the same forces;
+  signals; :func:`law_one` dispatches to them), so a sweep trial and its single run
+  compute the same forces;
 * the streaming metrics (:func:`confirm`) and the checks;
-* the MuJoCo plant's compiled loop (:func:`step_all`, :func:`law`,
-  :func:`run_steps`; :mod:`nnsmc.plants.mujoco_native` says how MuJoCo's own C
-  functions are reached): it is here, next to the laws it calls, because numba
-  checks a cached function's own file only when it decides whether the cache is stale.
+* the compiled closed loops: a sweep's MuJoCo groups (:func:`step_all`, :func:`law`,
+  :func:`run_steps`) and ``nnsmc run``'s one trial on either plant (:func:`run_one`);
+  :mod:`nnsmc.plants.mujoco_native` says how MuJoCo's own C functions are reached.
+  They are here, next to the laws they call, because numba checks a cached function's
+  own file only when it decides whether the cache is stale.
 
 Looping in compiled code replaced the ~100-150 numpy calls per step that the
 vectorised sweep needed (each ~1-2 µs whatever the batch size): per MuJoCo step
@@ -231,9 +233,9 @@ def mujoco_prepare(ids, every, ctrl, when, u, t, timed):
 
 # --- controllers ----------------------------------------------------------------------
 # Each law is written once, as a function of one trial (``_smc`` ...), inlined into two drivers:
-# the batched loop a sweep calls for every trial (``smc`` ...), and ``smc_one`` ..., which the
-# scalar controller of nnsmc run calls for its one trial and which returns the force and the
-# controller's signals (its trajectory.csv columns).  The batched drivers drop the signals.
+# :func:`law`, the loop over a batch's trials (a sweep), and ``smc_one`` ..., which the scalar
+# controller of nnsmc run (and :func:`law_one`, its compiled stretches) calls for its one trial
+# and which returns the force and the controller's signals (its trajectory.csv columns).
 
 @njit(**_JIT)
 def sine_force(amplitude, omega, t):
@@ -283,13 +285,6 @@ def _smc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max):
 
 
 @njit(**_JIT)
-def smc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, out):
-    """:func:`_smc` of every trial (``S``, ``C``: sin and cos of ``th``, shared with the analytic plant)."""
-    for i in range(y.shape[0]):
-        out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max)[0]
-
-
-@njit(**_JIT)
 def smc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max):
     """:func:`_smc` of one trial."""
     return _smc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max)
@@ -328,16 +323,6 @@ def _iansmc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max, eta1, et
         if eta3 != 0.0:
             sigma[i, j] = _max(sg + g * eta3 * wold * ds, sigma_min)
     return _clip(u, -u_max, u_max), s, ueq, usw, psi
-
-
-@njit(**_JIT)
-def iansmc(sc, pc, y, v, th, w, S, C, neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min,
-           W, m, sigma, out):
-    """:func:`_iansmc` of every trial; ``W``, ``m``, ``sigma`` (N, k), a row per trial."""
-    phi_now = np.empty(W.shape[1])
-    for i in range(y.shape[0]):
-        out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max, eta1, eta2,
-                         eta3, sign_dt, sigma_min, W, m, sigma, i, phi_now)[0]
 
 
 @njit(**_JIT)
@@ -397,16 +382,6 @@ def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, 
 
 
 @njit(**_JIT)
-def nnsmc(sc, pc, y, v, th, w, S, C, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
-          W, prev, prev_phi, out):
-    """:func:`_nnsmc` of every trial; ``W``, ``prev_phi`` (N, k) and ``prev`` (N, 4), a row per trial."""
-    phi_now = np.empty(W.shape[1])
-    for i in range(y.shape[0]):
-        out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_K, phi, use_sign, dt, gamma, scale,
-                        centres, w2, started, W, prev, prev_phi, i, phi_now)[0]
-
-
-@njit(**_JIT)
 def nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started, W, prev, prev_phi):
     """:func:`_nnsmc` of one trial (``W``, ``prev_phi`` (1, k), ``prev`` (1, 4)); its signals add ``|W|``
     after the update."""
@@ -431,13 +406,6 @@ def _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, i):
 
 
 @njit(**_JIT)
-def lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, out):
-    """:func:`_lqr` of every trial; ``cost`` (N, 1)."""
-    for i in range(y.shape[0]):
-        out[i] = _lqr(K, yd, e_max, y[i], v[i], th[i], w[i], u_max, q, r, dt, cost, i)[0]
-
-
-@njit(**_JIT)
 def lqr_one(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost):
     """:func:`_lqr` of one trial (``cost`` (1, 1))."""
     return _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, 0)
@@ -456,13 +424,6 @@ def _stsmc(sc, pc, y, v, th, w, sn, cs, neg_k1, k2, dt, u_max, wint, i):
     if u == u_raw:
         wint[i, 0] = wi - k2 * sg * dt
     return u, s, ueq, wi, u_raw
-
-
-@njit(**_JIT)
-def stsmc(sc, pc, y, v, th, w, S, C, neg_k1, k2, dt, u_max, wint, out):
-    """:func:`_stsmc` of every trial; ``wint`` (N, 1)."""
-    for i in range(y.shape[0]):
-        out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, wint, i)[0]
 
 
 @njit(**_JIT)
@@ -587,30 +548,40 @@ def step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out):
 
 @njit(**_JIT)
 def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
-    """The force of every active trial under the law ``kind`` (its batched controller's ``fast()`` arguments).
+    """The force of every active trial under the law ``kind`` (a controller's ``fast()`` arguments):
+    the per-trial function of each law (``_smc`` ...) for trial ``i``, its state row ``i`` of ``A``.
 
-    The same kernels, with the same arguments, as the batched controllers' ``__call__``, so the
-    forces and the adaptive states are the same bits.
+    ``S``, ``C``: sin and cos of ``th`` (shared with the analytic plant).  The same functions as
+    the one-trial entries (:func:`law_one`), so a batch's forces and states are its single runs'.
     """
+    n = out.shape[0]
+    use_sign = P[2] != 0.0
     if kind == LAW_NONE:
-        for i in range(out.shape[0]):
+        for i in range(n):
             out[i] = 0.0
     elif kind == LAW_SINE:
         f = sine_force(P[0], P[1], t)
-        for i in range(out.shape[0]):
+        for i in range(n):
             out[i] = f
     elif kind == LAW_SMC:
-        smc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], out)
+        for i in range(n):
+            out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3])[0]
     elif kind == LAW_IANSMC:
-        iansmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], P[5], P[6], P[7], P[8],
-               A[0], A[1], A[2], out)
+        scratch = np.empty(A[0].shape[1])
+        for i in range(n):
+            out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3], P[4], P[5],
+                             P[6], P[7], P[8], A[0], A[1], A[2], i, scratch)[0]
     elif kind == LAW_NNSMC:
-        nnsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2, P[5] != 0.0,
-              A[0], A[1], A[2], out)
+        scratch = np.empty(A[0].shape[1])
+        for i in range(n):
+            out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3], P[4], V1, M2,
+                            V2, P[5] != 0.0, A[0], A[1], A[2], i, scratch)[0]
     elif kind == LAW_LQR:
-        lqr(V1, P[0], P[1], y, v, th, w, P[2], V2, P[3], P[4], A[0], out)
+        for i in range(n):
+            out[i] = _lqr(V1, P[0], P[1], y[i], v[i], th[i], w[i], P[2], V2, P[3], P[4], A[0], i)[0]
     else:  # LAW_STSMC
-        stsmc(sc, pc, y, v, th, w, S, C, P[0], P[1], P[2], P[3], A[0], out)
+        for i in range(n):
+            out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], P[2], P[3], A[0], i)[0]
 
 
 @njit(**_JIT)

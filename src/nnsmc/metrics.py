@@ -95,7 +95,7 @@ class Accumulators:
     def confirm_rows(self, y: Arr, th: Arr, u: Arr) -> None:
         """Every row of a one-trial accumulator's trajectory (all finite), in one compiled pass."""
         kernels.confirm_rows(np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(th, dtype=float),
-                     np.ascontiguousarray(u, dtype=float), self.yd, self.band, *self._state())
+                             np.ascontiguousarray(u, dtype=float), self.yd, self.band, *self._state())
         self.rows += len(y)
 
     def finish(self, sel: Arr, dt: float, diverged: bool) -> list[dict[str, Any]]:
@@ -111,7 +111,7 @@ class Accumulators:
                 sums = {"iae_y": float(self.s1[0, i]) * dt, "iae_theta": float(self.s1[1, i]) * dt,
                         "ise_y": float(self.s2[0, i]) * dt, "ise_theta": float(self.s2[1, i]) * dt,
                         "effort": float(self.s2[2, i]) * dt}
-                duration = float((last - 1) * dt - 0.0)
+                duration = (last - 1) * dt
                 chat = float(self.tv[i]) / duration if last - 1 > 1 else 0.0
                 umax = float(self.u_max[i])
             else:

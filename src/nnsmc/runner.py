@@ -168,6 +168,13 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
             blocks.append(np.array(flat, dtype=float).reshape(-1, width))
             flat.clear()
 
+    def fault_row(k_next: int) -> tuple[float, ...]:
+        """Row ``k_next`` after the plant faulted in the step to it: after a MuJoCo reset the state is meaningless."""
+        return (k_next * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + nan_signals
+
+    def bad_force(u_value: float) -> str:
+        return f"controller returned a non-finite force ({u_value})"
+
     reason: str | None = None
     faulted = False
     lim = theta_limit if (theta_limit is not None and controller.stabilising) else math.inf
@@ -222,16 +229,13 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
                     k = n_steps
                     break
                 if how == kernels.BAD_FORCE:
-                    t = k1 * dt
-                    y, yv, th, thv = state()
-                    reason = f"controller returned a non-finite force ({u})"
-                    record((t, y, yv, th, thv, math.nan) + controller.signals)
+                    reason = bad_force(u)
+                    record((k1 * dt, *state(), math.nan) + controller.signals)
                     k = k1
                     break
                 if how != kernels.STATE_CHECK:  # MuJoCo reset or warned in the step to row k1
-                    reason = plant.fault() or "MuJoCo reset the simulation"
-                    faulted = True
-                    record((k1 * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + nan_signals)
+                    reason, faulted = plant.fault(), True
+                    record(fault_row(k1))
                     k = k1 - 1
                     break
                 k = k1  # the Python step below decides row k
@@ -255,7 +259,7 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
                 xm = sense(x) if sense is not None else x
                 u_cmd = control(t, xm)
                 if u_cmd - u_cmd != 0.0:
-                    reason = f"controller returned a non-finite force ({u_cmd})"
+                    reason = bad_force(u_cmd)
                     record((t, y, yv, th, thv, math.nan) + controller.signals + nan_signals[len(names):])
                     break
                 if act is not None or sense is not None:
@@ -271,8 +275,7 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
             if fault is not None:
                 reason = fault
                 faulted = True
-                # After a MuJoCo reset the state is meaningless: record it as NaN.
-                record(((k + 1) * dt, math.nan, math.nan, math.nan, math.nan, math.nan) + nan_signals)
+                record(fault_row(k + 1))
                 break
             k += 1
     finally:
@@ -282,7 +285,9 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     if sum(len(b) for b in blocks) != n_rows:
         raise ValueError(f"controller {controller.name!r}: its signals do not match its "
                          f"{len(names)} signal_names {names}")
-    data = np.concatenate(blocks)  # a copy: a run that stopped early keeps no unused rows
+    # one stretch over all the rows: its array is the trajectory; else a copy (a run that stopped
+    # early keeps no unused rows)
+    data = rec if len(blocks) == 1 and len(blocks[0]) == len(rec) else np.concatenate(blocks)
     diverged = reason is not None
     t_fail = float(data[-1, 0]) if diverged else None
     m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)

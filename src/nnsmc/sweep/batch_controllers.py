@@ -69,14 +69,25 @@ class BatchLaw(BatchController):
     def __init__(self, cfg: RunConfig, n: int) -> None:
         super().__init__(cfg, n)
         self.name = self.scalar.name
+        self._args: tuple | None = None  # built once per state arrays (take) and after the first call
+        self._called = False
 
     def _arguments(self) -> tuple:
-        return law_arguments(self.scalar.law_spec(), [getattr(self, name) for name in self.state_names])
+        if self._args is None:
+            self._args = law_arguments(self.scalar.law_spec(), [getattr(self, name) for name in self.state_names])
+        return self._args
+
+    def take(self, keep: Arr) -> None:
+        super().take(keep)
+        self._args = None  # new state arrays
 
     def __call__(self, t, y, v, th, w, trig=None):
         out = np.empty(len(y))
         kernels.law(*self._arguments(), t, y, v, th, w, *(trig or trig_of(th)), out)
-        self.scalar.law_called()  # e.g. nnsmc's first call is behind it
+        if not self._called:  # e.g. nnsmc's first call is behind it: its constants change once
+            self._called = True
+            self.scalar.law_called()
+            self._args = None
         return out
 
     def fast(self):

@@ -195,10 +195,8 @@ def truncated_normal(mean: float, std: float, lo: float, hi: float, u: float) ->
     if flip:
         a, b = -b, -a
     p_lo, p_hi = float(ndtr(a)), float(ndtr(b))
-    if p_hi > p_lo > 0.0 or (p_lo == 0.0 and p_hi > 1e-300):
-        z = float(ndtri(p_lo + (p_hi - p_lo) * u))  # numpy's uniform(p_lo, p_hi), the same arithmetic
-    else:
-        z = math.nan
+    # numpy's uniform(p_lo, p_hi), the same arithmetic; nearly underflowed CDFs go to log space
+    z = float(ndtri(p_lo + (p_hi - p_lo) * u)) if p_hi > p_lo and p_hi > 1e-300 else math.nan
     if not a <= z <= b:  # the CDF underflowed: log-space
         from scipy.stats import truncnorm
 

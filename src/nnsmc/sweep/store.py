@@ -95,7 +95,6 @@ class ResultStore:
         self.spec = spec
         self.parts = self.out / PARTS
         self.schema = schema(spec)
-        self.dropped: list[tuple[Path, str]] = []  # parts that failed their check on open
 
     # --- manifest ------------------------------------------------------------------
     def open(self) -> None:
@@ -144,7 +143,6 @@ class ResultStore:
                     done.add((c, k))
                     continue
                 path.unlink(missing_ok=True)
-                self.dropped.append((path, problem))
                 print(f"sweep: dropped {path.relative_to(self.out)} ({problem}); its chunk runs again", file=sys.stderr)
         return done
 
