@@ -2,5 +2,16 @@
 # The test suite: set up the environment if needed, then run pytest (slow tests included).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
+# The HTML report's browser test (tests/test_html_report.py) opens the page in Debian's chromium.
+if ! command -v chromium >/dev/null 2>&1; then
+  if command -v apt-get >/dev/null 2>&1; then
+    SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO="sudo"
+    echo "test: installing chromium for the browser test" >&2
+    $SUDO apt-get update -qq >&2
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends chromium >&2
+  else
+    echo "test: warning: no chromium and no apt-get; the browser test will fail" >&2
+  fi
+fi
 cd "$ROOT"
 exec python -m pytest "$@"
