@@ -170,3 +170,31 @@ def test_the_python_api_takes_what_python_users_pass_and_names_what_it_refuses()
         resolve(controller=3)
     with pytest.raises(ValueError, match="x0"):
         resolve(x0=np.zeros((2, 2)))
+
+
+_BAD_CTRL = """
+import math, mujoco
+{before}
+import nnsmc.plants.mujoco_model as mm
+model = mujoco.MjModel.from_xml_path(str(mm.model_path()))
+data = mujoco.MjData(model)
+data.ctrl[0] = math.nan
+mujoco.mj_step(model, data)
+assert data.warning[mujoco.mjtWarning.mjWARN_BADCTRL].number >= 1  # still counted, as nnsmc reads it
+print("handled by", "user" if mujoco.get_mju_user_warning() is not mm._log_warning else "nnsmc")
+"""
+
+
+@pytest.mark.parametrize("before, who", [("", "nnsmc"), ("mujoco.set_mju_user_warning(lambda m: print('user saw', m))", "user")])
+def test_mujoco_warnings_leave_no_log_file_in_the_working_directory(tmp_path, before, who):
+    # MuJoCo's default handler appends every warning to ./MUJOCO_LOG.TXT; a sweep of
+    # diverging trials used to leave one in the user's folder
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _BAD_CTRL.format(before=before)], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert f"handled by {who}" in out.stdout
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert ("user saw" in out.stdout) == (who == "user") and "WARNING" not in out.stdout

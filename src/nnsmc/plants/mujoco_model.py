@@ -12,6 +12,7 @@ contacts the twin then has.  :class:`nnsmc.plants.mujoco_plant.MujocoPlant` step
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,27 @@ import numpy as np
 from ..errors import InputError, ModelError
 from ..model import CartPoleParams
 from .mujoco_disturbance import N_USERDATA
+
+_LOG = logging.getLogger("nnsmc.mujoco")
+
+
+def _log_warning(message: str) -> None:
+    _LOG.debug("MuJoCo warning: %s", message.strip())
+
+
+def route_warnings() -> None:
+    """Send MuJoCo's warnings to the ``nnsmc.mujoco`` logger (level DEBUG) when nobody else handles them.
+
+    MuJoCo's default prints each warning and appends it to ``MUJOCO_LOG.TXT`` in the working
+    directory: a sweep of diverging trials would litter the user's folder.  nnsmc reads every
+    warning it acts on from the data's own counters (``mjData.warning``) or through the MuJoCo
+    plant's handler, so none is lost.  A handler the user installed first is left alone.
+    """
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_log_warning)
+
+
+route_warnings()
 
 MODEL_PATH = Path(__file__).resolve().parents[3] / "models" / "cartpole.xml"
 # MuJoCo rejects a body with exactly zero inertia; this is the bob's about its centre
