@@ -8,9 +8,10 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
-from nnsmc import outputs
+from nnsmc import outputs, resolve
 
 
 def _strict(text: str):
@@ -140,9 +141,9 @@ def test_sweep_report_of_a_broken_manifest_and_of_an_all_diverged_sweep(run_cli,
 
     out = tmp_path / "sw"
     status, _, err = run_cli("sweep", "--controller", "smc-sat", "--n", "4", "--set", "duration=0.2",
-                             "--randomize", "theta0=uniform:2,2.5", "--no-progress", "--out", out)
+                             "--set", "rail=0.001", "--randomize", "theta0=uniform:-0.2,0.2", "--no-progress", "--out", out)
     assert status == 0, err
-    status, _, err = run_cli("sweep-report", out)  # every run diverged at t = 0
+    status, _, err = run_cli("sweep-report", out)  # every run diverged (off its 1 mm rail within 0.05 s)
     assert status == 0 and "Warning" not in err, err
     for text in ("{}", '{"spec": 5, "digest": 3}', "[1, 2"):
         bad = tmp_path / f"bad{len(text)}"
@@ -198,3 +199,64 @@ def test_mujoco_warnings_leave_no_log_file_in_the_working_directory(tmp_path, be
     assert f"handled by {who}" in out.stdout
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert ("user saw" in out.stdout) == (who == "user") and "WARNING" not in out.stdout
+
+
+def _limited(gib: float):
+    def limit() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (int(gib * 2**30), int(gib * 2**30)))
+
+    return limit
+
+
+def test_a_run_too_long_to_hold_is_refused_before_any_work(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "nnsmc", "run", "--controller", "iansmc", "--duration", "30000",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120, preexec_fn=_limited(1.5))
+    assert proc.returncode == 2, proc.stderr
+    assert "30,000,002 rows x 13 columns" in proc.stderr and "MiB are available" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.slow
+def test_a_1500_s_run_completes_under_a_1_gib_address_space(tmp_path):
+    # 1.5 M rows: the simulation fits; the CSV used to be formatted in memory whole (MemoryError, nothing written)
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "nnsmc", "run", "--controller", "smc-sat", "--duration", "1500",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600, preexec_fn=_limited(1.0))
+    assert proc.returncode == 0, proc.stderr
+    with open(out / "trajectory.csv", "rb") as fh:
+        n_lines = sum(chunk.count(b"\n") for chunk in iter(lambda: fh.read(1 << 20), b""))
+    assert n_lines == 1 + 1_500_001
+    assert json.loads((out / "metrics.json").read_text())["diverged"] is False
+
+
+def test_csv_written_in_chunks_is_the_text_of_one_chunk(tmp_path, monkeypatch):
+    rng = np.random.default_rng(1)
+    data = rng.normal(size=(50, 4)) * 10.0 ** rng.integers(-300, 300, size=(50, 4))
+    data[5, 2] = math.nan
+    whole = outputs.format_csv(("t", "y", "a", "b"), data)
+    monkeypatch.setattr(outputs, "CSV_CHUNK_ROWS", 7)
+    outputs.write_trajectory(tmp_path / "t.csv", ("t", "y", "a", "b"), data)
+    assert (tmp_path / "t.csv").read_text() == whole
+    assert np.array_equal(np.loadtxt(tmp_path / "t.csv", delimiter=",", skiprows=1), data, equal_nan=True)
+
+
+def test_python_stepped_rows_flushed_in_blocks_keep_their_bits(monkeypatch):
+    # faults run every step in Python; its rows leave the list every FLUSH_MASK + 1 steps
+    from nnsmc import runner
+
+    cfg = resolve(controller="iansmc", run_values={"duration": "40"}, sets={"noise_theta": "1e-4", "gain": "0.9"})
+    assert cfg.n_steps > 2 * (runner.FLUSH_MASK + 1)
+    flushed = runner.run(cfg)
+    monkeypatch.setattr(runner, "FLUSH_MASK", 2**40 - 1)
+    whole = runner.run(cfg)
+    assert flushed.data.shape == whole.data.shape and "u_cmd" in flushed.columns
+    assert flushed.data.tobytes() == whole.data.tobytes()

@@ -15,7 +15,7 @@ import os
 import tempfile
 import warnings
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, BinaryIO, Callable
 
 import numpy as np
 
@@ -151,27 +151,43 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return write_atomic(path, dumps(obj, indent=2, sort_keys=False) + "\n")
 
 
-def format_csv(columns: tuple[str, ...], data: np.ndarray) -> str:
-    """CSV text with a header; every float in its shortest form that reads back to the same bits.
+CSV_CHUNK_ROWS = 65_536  # rows formatted at a time: a long run's CSV never sits in memory whole
 
-    Arrow's writer formats the numbers (shortest round-trip, as ``repr``; ``2`` where
-    ``repr`` gives ``2.0``, ``1e-7`` for ``1e-07``; ``nan``, ``inf``, ``-inf``), about
-    6x faster than ``repr`` per value: a 20 s run's 20 001 rows were most of the time
-    ``nnsmc run`` took once the loop ran compiled.
+
+def write_csv_rows(fh: BinaryIO, columns: tuple[str, ...], data: np.ndarray) -> None:
+    """Write a header and the rows of ``data`` to the binary file ``fh``, :data:`CSV_CHUNK_ROWS` at a time.
+
+    Every float is written in its shortest form that reads back to the same bits: Arrow's
+    writer formats the numbers (shortest round-trip, as ``repr``; ``2`` where ``repr`` gives
+    ``2.0``, ``1e-7`` for ``1e-07``; ``nan``, ``inf``, ``-inf``), about 6x faster than
+    ``repr`` per value: a 20 s run's 20 001 rows were most of the time ``nnsmc run`` took
+    once the loop ran compiled.
     """
     import pyarrow as pa
     import pyarrow.csv as pa_csv
 
     data = np.asarray(data, dtype=float).reshape(-1, len(columns))
-    table = pa.table({f"c{i}": data[:, i] for i in range(len(columns))})
+    fh.write((",".join(columns) + "\n").encode())
+    options = pa_csv.WriteOptions(include_header=False, quoting_style="none")
+    for first in range(0, len(data), CSV_CHUNK_ROWS):
+        part = data[first:first + CSV_CHUNK_ROWS]
+        pa_csv.write_csv(pa.table({f"c{i}": part[:, i] for i in range(len(columns))}), fh, options)
+
+
+def format_csv(columns: tuple[str, ...], data: np.ndarray) -> str:
+    """CSV text with a header, as :func:`write_trajectory` writes it (:func:`write_csv_rows`)."""
     out = io.BytesIO()
-    out.write((",".join(columns) + "\n").encode())
-    pa_csv.write_csv(table, out, pa_csv.WriteOptions(include_header=False, quoting_style="none"))
+    write_csv_rows(out, columns, data)
     return out.getvalue().decode()
 
 
 def write_trajectory(path: str | Path, columns: tuple[str, ...], data: np.ndarray) -> Path:
-    return write_atomic(path, format_csv(columns, data))
+    """``trajectory.csv``, streamed to a temporary file in chunks and published atomically."""
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            write_csv_rows(fh, columns, data)
+
+    return write_with(path, write)
 
 
 def read_trajectory(path: str | Path) -> tuple[tuple[str, ...], np.ndarray]:

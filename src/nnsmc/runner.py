@@ -34,8 +34,10 @@ from .faults import Actuator, Faults, Sensor
 from .model import State
 from .plants import Plant
 from .plants.analytic import AnalyticPlant
+from .resources import check_trajectory_fits
 
 BASE_COLUMNS = ("t", "y", "y_dot", "theta", "theta_dot", "u")
+FLUSH_MASK = 2**14 - 1  # Python-stepped rows move from the list into an array every 16384 steps
 
 
 @dataclass
@@ -107,6 +109,14 @@ def inner_config(cfg: RunConfig, controller: str, u_max: float | None = None) ->
                    sets=sets)
 
 
+def fault_columns(faults: Faults | None) -> tuple[str, ...]:
+    """The columns faults add to a trajectory: the commanded force, then the measured states."""
+    if faults is None:
+        return ()
+    return (("u_cmd",) if faults.actuating else ()) + \
+        (("y_meas", "y_dot_meas", "theta_meas", "theta_dot_meas") if faults.sensing else ())
+
+
 def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, dt: float, yd: float,
              theta_limit: float | None = None, rail: float | None = None, control_every: int = 1,
              faults: Faults | None = None, rng: np.random.Generator | None = None,
@@ -142,16 +152,15 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
         raise InputError(f"control_every = {control_every!r} is not allowed: it must be >= 1")
     names = tuple(controller.signal_names)
     sense = act = None
-    extra_names: tuple[str, ...] = ()
+    extra_names = fault_columns(faults)
     if faults is not None and faults.sensing:
         if faults.noisy and rng is None:
             raise InputError("sensor noise needs a seeded random generator (rng)")
         sense = Sensor(faults, dt, x0, rng if rng is not None else np.random.default_rng(0))
-        extra_names += ("y_meas", "y_dot_meas", "theta_meas", "theta_dot_meas")
     if faults is not None and faults.actuating:
         act = Actuator(faults)
-        extra_names = ("u_cmd",) + extra_names
     width = len(BASE_COLUMNS) + len(names) + len(extra_names)
+    check_trajectory_fits(n_steps + 2, width)
     nan_signals = tuple(math.nan for _ in names + extra_names)
     # The rows go one after another into one flat list of floats: a list of row
     # tuples would add a tracked object a step and set off the garbage collector
@@ -270,6 +279,8 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
             record((t, y, yv, th, thv, u) + controller.signals + extras)
             if k == n_steps:
                 break
+            if not k & FLUSH_MASK:  # a list of Python floats takes 4x the array's memory: bound it
+                flush()
             step(u)
             fault = fault_of()
             if fault is not None:
@@ -293,6 +304,15 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)
     m["reason"] = reason
     return RunResult(columns=BASE_COLUMNS + names + extra_names, data=data, metrics=m, reason=reason)
+
+
+def preflight(cfg: RunConfig) -> Controller:
+    """Everything ``run(cfg)`` would refuse before simulating, without simulating: the controller
+    (which may refuse its parameters) and the memory its trajectory needs."""
+    controller = make_controller(cfg)
+    width = len(BASE_COLUMNS) + len(controller.signal_names) + len(fault_columns(cfg.faults_obj()))
+    check_trajectory_fits(cfg.n_steps + 2, width)
+    return controller
 
 
 def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .. import outputs
-from ..runner import make_controller, run
+from ..runner import preflight, run
 from . import render_cmd
 from .common import add_run_options, config_from_args
 
@@ -57,7 +57,7 @@ def summary(result) -> str:
 def main(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     verdict = check_run_surface(cfg, force=args.force)
-    make_controller(cfg)  # a controller that refuses its parameters (swingup's catch) fails before any file exists
+    preflight(cfg)  # a controller that refuses its parameters (swingup's catch), a run too long to hold: before any file exists
     if args.video:
         from ..report import video
         video.preflight(args.video, made=args.out)  # a bad path or no ffmpeg: fail before the run
