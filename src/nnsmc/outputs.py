@@ -43,8 +43,7 @@ def prepare_dir(path: str | Path, overwrite: bool = False) -> Path:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output directory {path}: {exc.strerror}") from None
-    if not os.access(path, os.W_OK | os.X_OK):
-        raise InputError(f"output directory {path} is not writable")
+    probe_writable(path, f"output directory {path}")
     if overwrite:
         listed = path / WRITTEN
         names = listed.read_text(encoding="utf-8").splitlines() if listed.is_file() else []
@@ -53,6 +52,30 @@ def prepare_dir(path: str | Path, overwrite: bool = False) -> Path:
             if target.parent == path and target.is_file():  # names only, never a path out of the directory
                 target.unlink()
         listed.unlink(missing_ok=True)
+    return path
+
+
+def probe_writable(directory: str | Path, what: str) -> None:
+    """Create and remove a file in ``directory``: the one test of writability that root,
+    read-only mounts and pseudo file systems (``/proc``) all answer truthfully."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".nnsmc-probe.", suffix=".part", dir=directory)
+    except OSError as exc:
+        raise InputError(f"{what} is not writable: {exc.strerror}") from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_output_file(path: str | Path, overwrite: bool, what: str = "output file") -> Path:
+    """Before any work: ``path`` can be written (its directory exists and takes files) and,
+    unless ``overwrite``, does not exist."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{what} {path} is a directory")
+    if not path.parent.is_dir():
+        raise InputError(f"the directory of {what} {path} does not exist")
+    refuse_existing(path, overwrite, what)
+    probe_writable(path.parent, f"the directory of {what} {path}")
     return path
 
 
