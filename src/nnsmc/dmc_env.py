@@ -55,6 +55,7 @@ from .errors import InputError
 from .model import CartPoleParams, State
 from .plants.mujoco_disturbance import N_USERDATA, ensure_installed
 from .plants.mujoco_disturbance import userdata as disturbance_userdata
+from .gym.reward import balance_reward, force_reference
 from .plants.mujoco_model import build_model
 
 
@@ -82,7 +83,6 @@ SCENARIOS = tuple(scenarios.PRESETS)
 PHYSICS_DT = 0.001  # [s] the twin's RK4 step
 CONTROL_DT = 0.01  # [s] default control step (10 physics steps)
 TIME_LIMIT = 10.0  # [s] default episode length
-THETA_REF = 0.2  # [rad] u_ref = (M + m) g THETA_REF
 FALL_ANGLE = math.pi / 2  # |theta| beyond this ends the episode
 
 
@@ -193,11 +193,7 @@ class CartPoleTask(base.Task):
         return obs
 
     def get_reward(self, physics: Physics) -> float:
-        upright = (1.0 + physics.pole_angle_cosine()) / 2.0
-        centred = (1.0 + float(rewards.tolerance(physics.cart_position() - self.yd, margin=2.0))) / 2.0
-        small = float(rewards.tolerance(physics.force() / self.u_ref, margin=1.0, value_at_margin=0.0,
-                                        sigmoid="quadratic"))
-        return upright * centred * (4.0 + small) / 5.0
+        return balance_reward(physics.cart_position(), physics.pole_angle(), physics.force(), self.yd, self.u_ref)
 
     def get_termination(self, physics: Physics) -> float | None:
         if abs(physics.pole_angle()) > FALL_ANGLE or not np.all(np.isfinite(physics.data.qpos)):
@@ -234,7 +230,7 @@ def load(scenario: str = "none", *, mass_scale: float = 1.0, yd: float = 2.0, ti
     true = nominal.scaled(mass_scale)
     model = build_model(true, PHYSICS_DT, yd)
     physics = Physics.from_model(dm_mujoco.wrapper.MjModel(model))
-    u_ref = (true.M + true.m) * true.g * THETA_REF
+    u_ref = force_reference(true.M, true.m, true.g)
     task = CartPoleTask(scenario, yd=yd, u_ref=u_ref, spread=spread, random=random)
     try:
         return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep)
