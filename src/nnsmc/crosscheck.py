@@ -18,6 +18,7 @@ import numpy as np
 
 from .config import resolve
 from .model import CartPoleParams, mass_matrix, terms
+from .plant_compare import trajectory_differences
 from .runner import run
 
 
@@ -56,19 +57,18 @@ def compare_case(case: Case, mujoco_integrator: str = "rk4", analytic_integrator
     for plant, integ in (("analytic", analytic_integrator), ("mujoco", mujoco_integrator)):
         results[plant] = run(_cfg(case, plant, extra_sets), integrator=integ)
     a, m = results["analytic"], results["mujoco"]
-    n = min(len(a.t), len(m.t))
+    diff = trajectory_differences(a.data, m.data)  # the one comparison, also nnsmc compare's
     out["case"] = case.name
     out["controller"] = case.controller
     out["scenario"] = case.scenario
     out["mass_scale"] = case.mass_scale
     out["duration"] = case.duration
     out["integrators"] = {"analytic": analytic_integrator, "mujoco": mujoco_integrator}
-    out["max_abs_dy"] = float(np.max(np.abs(a.x[:n, 0] - m.x[:n, 0])))
-    out["max_abs_dtheta"] = float(np.max(np.abs(a.x[:n, 2] - m.x[:n, 2])))
-    out["max_abs_du"] = float(np.max(np.abs(a.u[:n - 1] - m.u[:n - 1]))) if n > 1 else 0.0
+    for key in ("max_abs_dy", "max_abs_dtheta", "max_abs_du"):
+        out[key] = diff[key]
     out["diverged"] = {"analytic": a.diverged, "mujoco": m.diverged}
     out["theta_range"] = [float(np.min(a.x[:, 2])), float(np.max(a.x[:, 2]))]
-    out["rows"] = {"analytic": len(a.t), "mujoco": len(m.t)}
+    out["rows"] = diff["rows"]
     return out
 
 
@@ -144,23 +144,25 @@ def crosscheck(cases: Iterable[Case] = OPEN_LOOP_CASES, closed_loop: Iterable[Ca
 
 
 def markdown(report: dict[str, Any]) -> str:
-    """The cross-check as Markdown tables."""
+    """The cross-check as Markdown tables (GFM, cells escaped by :func:`nnsmc.report.markdown.table`)."""
+    from .report.markdown import table
+
     lines = ["# Analytic model vs MuJoCo twin", "",
-             "Largest differences over each run (dt = 1 ms; row k compared at the same t_k).", "",
-             "| case | controller | scenario | mass | integrators (analytic / MuJoCo) | max abs dy [m] | max abs dtheta [rad] "
-             "| max abs du [N] | within 1e-6 |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "Largest differences over each run (dt = 1 ms; row k compared at the same t_k).", ""]
     closed = set(report.get("closed_loop", ()))
+    rows = []
     for r in report["trajectories"] + report["integrators"]:
         integ = f"{r['integrators']['analytic']} / {r['integrators']['mujoco']}"
         kind = " (closed loop)" if r["case"] in closed else ""
         within = "" if "within_tolerance" not in r else "yes" if r["within_tolerance"] else "**no**"
-        lines.append(f"| {r['case']}{kind} | {r['controller']} | {r['scenario']} | x{r['mass_scale']:g} | {integ} | "
-                     f"{r['max_abs_dy']:.2e} | {r['max_abs_dtheta']:.2e} | {r['max_abs_du']:.2e} | {within} |")
-    lines += ["", "Mass matrix and qacc of the compiled MJCF against eq. 1 at random states (relative error):", "",
-              "| parameters | states | mass matrix | qacc |", "|---|---|---|---|"]
-    for name, d in report["dynamics"].items():
-        lines.append(f"| {name} | {d['n_states']} | {d['mass_matrix_max_rel_err']:.2e} | {d['qacc_max_rel_err']:.2e} |")
+        rows.append([f"{r['case']}{kind}", r["controller"], r["scenario"], f"x{r['mass_scale']:g}", integ,
+                     f"{r['max_abs_dy']:.2e}", f"{r['max_abs_dtheta']:.2e}", f"{r['max_abs_du']:.2e}", within])
+    lines += table(("case", "controller", "scenario", "mass", "integrators (analytic / MuJoCo)", "max abs dy [m]",
+                    "max abs dtheta [rad]", "max abs du [N]", "within 1e-6"), rows)
+    lines += ["", "Mass matrix and qacc of the compiled MJCF against eq. 1 at random states (relative error):", ""]
+    lines += table(("parameters", "states", "mass matrix", "qacc"),
+                   ([name, d["n_states"], f"{d['mass_matrix_max_rel_err']:.2e}", f"{d['qacc_max_rel_err']:.2e}"]
+                    for name, d in report["dynamics"].items()))
     lines += ["", f"Within tolerance (1e-6 on the open-loop RK4 trajectories, 1e-9 on dynamics): "
               f"**{'yes' if report['passed'] else 'NO'}**", ""]
     if closed:

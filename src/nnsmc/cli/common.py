@@ -28,8 +28,9 @@ def bounded_int(low: int, high: int | None = None):
 SEED = bounded_int(0, 2**63 - 1)  # numpy's SeedSequence takes any non-negative integer; 63 bits is plenty
 
 
-def add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--plant", choices=PLANT_NAMES, default=None, help="analytic model (RK4) or MuJoCo twin (default: analytic)")
+def add_run_options(p: argparse.ArgumentParser, plant: bool = True) -> None:
+    if plant:  # `nnsmc compare` runs both plants: no --plant
+        p.add_argument("--plant", choices=PLANT_NAMES, default=None, help="analytic model (RK4) or MuJoCo twin (default: analytic)")
     p.add_argument("--controller", default=None, help="controller name (default: none)")
     p.add_argument("--scenario", default=None, help=f"disturbances: {', '.join(PRESETS)} (default: none)")
     p.add_argument("--design", default=None, help="named design of the controller's parameters (default: default)")
