@@ -10,7 +10,7 @@ if ! command -v chromium >/dev/null 2>&1; then
     $SUDO apt-get update -qq >&2
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends chromium >&2
   else
-    echo "test: warning: no chromium and no apt-get; the browser test will fail" >&2
+    echo "test: warning: no chromium and no apt-get; the browser test fails under CI=true, is skipped otherwise" >&2
   fi
 fi
 cd "$ROOT"

@@ -1,4 +1,4 @@
-"""``nnsmc reproduce``: the paper's scenarios on both plants, figures, claims, REPORT.md."""
+"""``nnsmc reproduce``: the paper's scenarios on both plants, figures, claims, REPORT.md and REPORT.html."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def main(args: argparse.Namespace) -> int:
     print(f"reproduction: {len(res['records'])} runs in {res['elapsed_s']:.1f} s")
     for c in res["claims"]:
         print(f"  claim {c['id']}: {c['verdict']:13s} {c['claim']}")
-    print(f"wrote {args.out}/REPORT.md, claims.json, metrics.json, metrics.md, figures/, runs/"
+    print(f"wrote {args.out}/REPORT.md, REPORT.html, claims.json, metrics.json, metrics.md, figures/, runs/"
           + (", videos/, poster.png" if res["videos"] else ""))
     if res["video_error"]:
         print(f"nnsmc: error: videos not written: {res['video_error']}", file=sys.stderr)

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from ..outputs import write_figure
+from . import markdown as md
 
 CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc")
 DURATION = 15.0
@@ -144,11 +145,11 @@ def _run_all(out: Path, workers: int) -> list[dict[str, Any]]:
         return pool.map(_task, jobs, chunksize=1)
 
 
-def _figures(out: Path, studies: dict[tuple[str, str], dict], stop: dict[str, Any]) -> list[tuple[str, str]]:
+def departure_figure(studies: dict[tuple[str, str], dict]):
+    """max |Δy| between the analytic run and MuJoCo against rail friction and hinge damping, per controller."""
     from . import figures
 
     plt = figures.plt
-    made = []
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, name, unit in ((axes[0], "rail_friction", "N"), (axes[1], "hinge_damping", "N m s/rad")):
         for c in CONTROLLERS:
@@ -164,11 +165,14 @@ def _figures(out: Path, studies: dict[tuple[str, str], dict], stop: dict[str, An
     axes[0].set_title("Analytic prediction vs MuJoCo with rail friction")
     axes[1].set_title("... and with hinge damping (dashed: 1 cm; x: fails)")
     axes[1].legend(fontsize=8)
-    name = "figures/unmodelled_departure.png"
-    write_figure(fig, out / name)
-    made.append((name, "Where the analytic prediction stops holding: max |Δy| between the analytic run and MuJoCo "
-                       "with rail friction or hinge damping, per controller"))
+    return figures.tidy(fig)
 
+
+def end_stop_figure(stop: dict[str, Any]):
+    """Position, angle and contact force of the end-stop run against time."""
+    from . import figures
+
+    plt = figures.plt
     s = stop["_signals"]
     fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
     axes[0].plot(s["t"], s["y"], lw=1.2)
@@ -184,8 +188,17 @@ def _figures(out: Path, studies: dict[tuple[str, str], dict], stop: dict[str, An
     axes[0].set_title(f"{END_STOP_CONTROLLER} on MuJoCo with end stops at |y| = {END_STOPS:g} m")
     for ax in axes:
         ax.grid(alpha=0.3)
+    return figures.tidy(fig)
+
+
+def _figures(out: Path, studies: dict[tuple[str, str], dict], stop: dict[str, Any]) -> list[tuple[str, str]]:
+    made = []
+    name = "figures/unmodelled_departure.png"
+    write_figure(departure_figure(studies), out / name)
+    made.append((name, "Where the analytic prediction stops holding: max |Δy| between the analytic run and MuJoCo "
+                       "with rail friction or hinge damping, per controller"))
     name = "figures/end_stop.png"
-    write_figure(fig, out / name)
+    write_figure(end_stop_figure(stop), out / name)
     made.append((name, f"{END_STOP_CONTROLLER} drives the cart into an end stop at {END_STOPS:g} m: position, angle "
                        "and the contact force recorded in its trajectory"))
     return made
@@ -247,24 +260,20 @@ def friction_section(out_dir: str | Path, workers: int = 1, videos: bool = True)
         f"checked at {', '.join(f'{v:g}' for v in FRICTION_GRID)} N and {', '.join(f'{v:g}' for v in DAMPING_GRID)} "
         "N m s and at every bisection point.",
         "",
-        "| controller | tolerated rail friction | tolerated hinge damping | analytic holds up to friction [N] | ... up to damping [N m s] |",
-        "|---|---|---|---|---|",
     ]
-    for c in CONTROLLERS:
-        lines.append(f"| {c} | {_fmt_bisect(fric[c], 'N')} | {_fmt_bisect(damp[c], 'N m s')} | "
-                     f"{_holds_until(fric[c]['points'])} | {_holds_until(damp[c]['points'])} |")
+    lines += md.table(("controller", "tolerated rail friction", "tolerated hinge damping",
+                       "analytic holds up to friction [N]", "... up to damping [N m s]"),
+                      ([c, _fmt_bisect(fric[c], "N"), _fmt_bisect(damp[c], "N m s"), _holds_until(fric[c]["points"]),
+                        _holds_until(damp[c]["points"])] for c in CONTROLLERS))
 
     def grid_cell(study: dict[str, Any], v: float) -> str:
         p = next(p for p in study["points"] if p["value"] == v)
         return f"{p['dy']:.2g} / {p['dtheta']:.2g}" + ("" if p["passed"] else " (fails)")
 
-    lines += ["", "max |Δy| [m] / max |Δθ| [rad] over the run, analytic vs MuJoCo:", "",
-              "| controller | " + " | ".join(f"F = {v:g} N" for v in FRICTION_GRID) + " | "
-              + " | ".join(f"c = {v:g}" for v in DAMPING_GRID) + " |",
-              "|---|" + "---|" * (len(FRICTION_GRID) + len(DAMPING_GRID))]
-    for c in CONTROLLERS:
-        cells = [grid_cell(fric[c], v) for v in FRICTION_GRID] + [grid_cell(damp[c], v) for v in DAMPING_GRID]
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    lines += ["", "max |Δy| [m] / max |Δθ| [rad] over the run, analytic vs MuJoCo:", ""]
+    lines += md.table(("controller", *(f"F = {v:g} N" for v in FRICTION_GRID), *(f"c = {v:g}" for v in DAMPING_GRID)),
+                      ([c, *(grid_cell(fric[c], v) for v in FRICTION_GRID), *(grid_cell(damp[c], v) for v in DAMPING_GRID)]
+                       for c in CONTROLLERS))
     first = sm.get("end_stop_contact_time")
     lines += ["",
               f"End stops at |y| = {END_STOPS:g} m with the target at 2 m: {END_STOP_CONTROLLER} drives the cart into "

@@ -1,23 +1,28 @@
 """``nnsmc reproduce``: every controller in every scenario of section 6, both
-plants, the printed design, figures, metrics tables, claim verdicts, REPORT.md."""
+plants, the printed design, figures, metrics tables, claim verdicts, REPORT.md
+and REPORT.html (:mod:`.html`)."""
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
 import time
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .. import outputs
 from ..config import resolve
+from ..outputs import write_figure
 from ..params import PLANT_PARAMS, RUN_PARAMS
 from ..surface import Surface, admissibility
 from ..versions import versions
 from . import claims as claims_mod
 from . import figures
+from . import markdown as md
+from .html import write_html
 from .runs import ALL_CONTROLLERS, FAULTS, PAPER_CONTROLLERS, RunSpec, execute, run_matrix
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
@@ -56,66 +61,78 @@ def _pick(records: list[dict], **where: Any) -> list[dict]:
     return [r for r in records if all(r.get(k) == v for k, v in where.items())]
 
 
-def make_figures(records: list[dict], out: Path, yd: float) -> list[tuple[str, str]]:
-    """Write the figures; return ``(file name, caption)`` pairs."""
-    figs: list[tuple[str, str]] = []
-    d = out / "figures"
-    d.mkdir(parents=True, exist_ok=True)
+def figure_plan(records: list[dict], yd: float) -> list[tuple[str, str, Callable[[], Any]]]:
+    """The reproduction's figures as ``(file name, caption, build)``; ``build()`` returns the Figure.
+
+    A figure whose runs are not among ``records`` is left out (its builder would
+    return ``None``).  :func:`make_figures` writes them; tests inspect them.
+    """
+    plan: list[tuple[str, str, Callable[[], Any]]] = []
     base = [r for r in records if r["design"] == "default" and r["variant"] == "default" and r["plant"] == FIGURE_PLANT]
     ctrl3 = [r for r in base if r["controller"] in ("smc-sat", "iansmc", "nnsmc")]
 
-    def add(name: str, caption: str) -> None:
-        if (d / name).is_file():  # a figure whose runs are not in this reproduction is not drawn
-            figs.append((f"figures/{name}", caption))
+    def add(name: str, caption: str, build: Callable[[], Any], runs: list[dict]) -> None:
+        if runs:
+            plan.append((name, caption, build))
 
     for fig_y, fig_th, scen, what in (("fig04", "fig05", "none", "without perturbation"),
                                       ("fig06", "fig07", "matched", "with matched perturbations"),
                                       ("fig08", "fig09", "unmatched", "with matched and unmatched perturbations")):
         rs = [r for r in ctrl3 if r["scenario"] == scen] + _pick(base, controller="smc", scenario=scen)
-        figures.compare(d / f"{fig_y}_position_error_{scen}.png", rs, "y", f"Position error y - yd {what} (MuJoCo)",
-                        "y - yd [m]", offset=yd)
-        add(f"{fig_y}_position_error_{scen}.png", f"Fig. {int(fig_y[3:])}: position error {what}; solid mass x1.2, dashed x0.8")
-        figures.compare(d / f"{fig_th}_angle_{scen}.png", rs, "theta", f"Angle theta {what} (MuJoCo)", "theta [rad]")
-        add(f"{fig_th}_angle_{scen}.png", f"Fig. {int(fig_th[3:])}: angle {what}")
+        add(f"{fig_y}_position_error_{scen}.png", f"Fig. {int(fig_y[3:])}: position error {what}; solid mass x1.2, dashed x0.8",
+            partial(figures.compare_figure, rs, "y", f"Position error y - yd {what} (MuJoCo)", "y - yd [m]", offset=yd), rs)
+        add(f"{fig_th}_angle_{scen}.png", f"Fig. {int(fig_th[3:])}: angle {what}",
+            partial(figures.compare_figure, rs, "theta", f"Angle theta {what} (MuJoCo)", "theta [rad]"), rs)
     for name, ctrl, scen, cap in (("fig10_force_smc_sat_none.png", "smc-sat", "none", "Fig. 10: force u of SMC with saturation, no perturbation"),
                                   ("fig10b_force_smc_sign_none.png", "smc", "none", "Fig. 10 (sign): force u of SMC with sign(S): chattering"),
                                   ("fig11_force_iansmc_none.png", "iansmc", "none", "Fig. 11: force u of IANSMC, no perturbation"),
                                   ("fig12_force_iansmc_matched.png", "iansmc", "matched", "Fig. 12: force u of IANSMC with perturbations"),
                                   ("fig13_force_nnsmc_matched.png", "nnsmc", "matched", "Fig. 13: force u of NNSMC with perturbations")):
         rs = _pick(base, controller=ctrl, scenario=scen)
-        figures.compare(d / name, rs, "u", cap.split(": ", 1)[1] + " (MuJoCo)", "u [N]")
-        add(name, cap)
-    for r in _pick(base, controller="nnsmc", scenario="matched", mass_scale=1.2):
-        figures.overlay(d / "fig14_ueq_vs_nn.png", r, [("ueq_true", "ueq of the true plant (eq. 8 + disturbances)", "k-"),
-                                                        ("ueq", "ueq of the nominal model (eq. 8)", "c:"),
-                                                        ("ueq_nn", "ueq_NN (network output)", "g--")],
-                        "NNSMC, matched, mass x1.2: equivalent control and its NN estimate (MuJoCo)", "force [N]")
-        figures.overlay(d / "fig14b_ueq_vs_nn_zoom.png", r, [("ueq_true", "ueq (true plant)", "k-"), ("ueq_nn", "ueq_NN", "g--")],
-                        "Fig. 14 zoom: first 3 s", "force [N]", xlim=3.0)
-        add("fig14_ueq_vs_nn.png", "Fig. 14: equivalent control (true plant, nominal model) against the NN's output")
-        add("fig14b_ueq_vs_nn_zoom.png", "Fig. 14, first 3 s (learning transient)")
+        add(name, cap, partial(figures.compare_figure, rs, "u", cap.split(": ", 1)[1] + " (MuJoCo)", "u [N]"), rs)
+    for r in _pick(base, controller="nnsmc", scenario="matched", mass_scale=1.2)[:1]:
+        add("fig14_ueq_vs_nn.png", "Fig. 14: equivalent control (true plant, nominal model) against the NN's output",
+            partial(figures.overlay_figure, r, [("ueq_true", "ueq of the true plant (eq. 8 + disturbances)", "k-"),
+                                                ("ueq", "ueq of the nominal model (eq. 8)", "c:"),
+                                                ("ueq_nn", "ueq_NN (network output)", "g--")],
+                    "NNSMC, matched, mass x1.2: equivalent control and its NN estimate (MuJoCo)", "force [N]"), [r])
+        add("fig14b_ueq_vs_nn_zoom.png", "Fig. 14, first 3 s (learning transient)",
+            partial(figures.overlay_figure, r, [("ueq_true", "ueq (true plant)", "k-"), ("ueq_nn", "ueq_NN", "g--")],
+                    "Fig. 14 zoom: first 3 s", "force [N]", xlim=3.0), [r])
     for scen in ("none", "matched", "unmatched"):
         rs = [r for r in base if r["scenario"] == scen and r["mass_scale"] == 1.2]
-        figures.compare(d / f"all_controllers_{scen}.png", rs, "y", f"Every controller, baselines included: y - yd, {scen}, mass x1.2 (MuJoCo)",
-                        "y - yd [m]", offset=yd)
-        add(f"all_controllers_{scen}.png", f"Every controller (lqr and stsmc baselines included), {scen}, mass x1.2")
+        add(f"all_controllers_{scen}.png", f"Every controller (lqr and stsmc baselines included), {scen}, mass x1.2",
+            partial(figures.compare_figure, rs, "y", f"Every controller, baselines included: y - yd, {scen}, mass x1.2 (MuJoCo)",
+                    "y - yd [m]", offset=yd), rs)
     rs = [r for r in base if r["scenario"] == "matched" and r["mass_scale"] == 1.2 and "S" in r["_columns"]]
-    figures.compare(d / "sliding_variable_matched.png", rs, "S", "Sliding variable S, matched, mass x1.2 (MuJoCo)", "S", xlim=10)
-    add("sliding_variable_matched.png", "S(t) of every controller, matched, mass x1.2")
-    for r in _pick(base, controller="iansmc", scenario="matched", mass_scale=1.2):
-        figures.multi(d / "iansmc_adaptation.png", r, [("psi_bar", "Psi_bar"), ("w_norm", "|W|"), ("m_mean", "mean m_j"),
-                                                        ("sigma_mean", "mean sigma_j")],
-                      "IANSMC adaptation (eq. 29), matched, mass x1.2 (MuJoCo)")
-        add("iansmc_adaptation.png", "IANSMC: network output and adaptation of W, centres m and widths sigma")
+    add("sliding_variable_matched.png", "S(t) of every controller, matched, mass x1.2",
+        partial(figures.compare_figure, rs, "S", "Sliding variable S, matched, mass x1.2 (MuJoCo)",
+                f"S {figures.SLIDING_UNIT}", xlim=10), rs)
+    unit = figures.SLIDING_UNIT  # the network works in the units of S and of dS/dt
+    for r in _pick(base, controller="iansmc", scenario="matched", mass_scale=1.2)[:1]:
+        add("iansmc_adaptation.png", "IANSMC: network output and adaptation of W, centres m and widths sigma",
+            partial(figures.multi_figure, r, [("psi_bar", f"Psi_bar {unit}"), ("w_norm", f"|W| {unit}"),
+                                              ("m_mean", f"mean m_j {unit}"), ("sigma_mean", f"mean sigma_j {unit}")],
+                    "IANSMC adaptation (eq. 29), matched, mass x1.2 (MuJoCo)"), [r])
     rs = [r for r in records if r["design"] == "paper" and r["plant"] == FIGURE_PLANT]
-    figures.compare(d / "paper_design_angle.png", rs, "theta", "The printed design (alpha1 = 2/L^2, alpha2 = 1): theta",
-                    "theta [rad]", legend_key=lambda r: f"{r['controller']} (fails at t = {r['metrics']['t_fail']:.3f} s)")
-    add("paper_design_angle.png", "The paper's printed surface: the pendulum falls (run with --force)")
-    rs = [r for r in records if r["variant"] == "printed-adaptation" and r["plant"] == FIGURE_PLANT]
-    if rs:
-        figures.multi(d / "iansmc_printed_adaptation.png", rs[0], [("theta", "theta [rad]"), ("w_norm", "|W|"), ("u", "u [N]")],
-                      "IANSMC with the printed sign of eq. 29, matched, mass x1.2 (MuJoCo)")
-        add("iansmc_printed_adaptation.png", "IANSMC with eq. 29's printed sign")
+    add("paper_design_angle.png", "The paper's printed surface: the pendulum falls (run with --force)",
+        partial(figures.compare_figure, rs, "theta", "The printed design (alpha1 = 2/L^2, alpha2 = 1): theta", "theta [rad]",
+                legend_key=lambda r: f"{r['controller']} (fails at t = {r['metrics']['t_fail']:.3f} s)"), rs)
+    rs = [r for r in records if r["variant"] == "printed-adaptation" and r["plant"] == FIGURE_PLANT][:1]
+    add("iansmc_printed_adaptation.png", "IANSMC with eq. 29's printed sign",
+        partial(figures.multi_figure, rs[0] if rs else None, [("theta", "theta [rad]"), ("w_norm", f"|W| {unit}"), ("u", "u [N]")],
+                "IANSMC with the printed sign of eq. 29, matched, mass x1.2 (MuJoCo)"), rs)
+    return plan
+
+
+def make_figures(records: list[dict], out: Path, yd: float) -> list[tuple[str, str]]:
+    """Write the figures of :func:`figure_plan` into ``out/figures``; return ``(file name, caption)`` pairs."""
+    d = out / "figures"
+    d.mkdir(parents=True, exist_ok=True)
+    figs: list[tuple[str, str]] = []
+    for name, caption, build in figure_plan(records, yd):
+        write_figure(build(), d / name)
+        figs.append((f"figures/{name}", caption))
     return figs
 
 
@@ -164,9 +181,8 @@ def metrics_tables(records: list[dict]) -> str:
             sub = [r for r in rs if r["scenario"] == scen]
             if not sub:
                 continue
-            lines += [f"### {scen} ({title})", "", "| run | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
-            for r in sub:
-                lines.append(f"| {r['run_id']} | " + " | ".join(_fmt(r["metrics"][k]) for k in keys) + " |")
+            lines += [f"### {scen} ({title})", ""]
+            lines += md.table(("run", *keys), ([r["run_id"], *(_fmt(r["metrics"][k]) for k in keys)] for r in sub))
             lines.append("")
     return "\n".join(lines)
 
@@ -176,8 +192,7 @@ def comparison_tables(records: list[dict]) -> str:
     keys = ("y_err_late_max", "y_err_final", "theta_max", "settling_time_y", "iae_y", "effort", "u_max", "chattering")
     lines = []
     for scen in ("none", "matched", "unmatched"):
-        lines += [f"### {scen}", "", "| controller | runs | diverged | " + " | ".join(f"mean {k}" for k in keys) + " |",
-                  "|---" * (len(keys) + 3) + "|"]
+        rows = []
         for c in ALL_CONTROLLERS:
             rs = [r for r in records if r["controller"] == c and r["scenario"] == scen and r["design"] == "default"
                   and r["variant"] == "default"]
@@ -187,17 +202,17 @@ def comparison_tables(records: list[dict]) -> str:
             for k in keys:
                 vals = [r["metrics"][k] for r in rs if r["metrics"][k] is not None]
                 cells.append(_fmt(sum(vals) / len(vals)) if len(vals) == len(rs) else "n/a")
-            lines.append(f"| {c} | {len(rs)} | {sum(r['metrics']['diverged'] for r in rs)} | " + " | ".join(cells) + " |")
-        lines.append("")
+            rows.append([c, len(rs), sum(r["metrics"]["diverged"] for r in rs), *cells])
+        lines += [f"### {scen}", "", *md.table(("controller", "runs", "diverged", *(f"mean {k}" for k in keys)), rows), ""]
     return "\n".join(lines)
 
 
 def fault_table(records: list[dict]) -> str:
     """Each controller under each fault (analytic, matched, mass x1.2): survived and late error, or failure."""
     names = list(FAULTS)
-    lines = ["| fault | what |", "|---|---|"] + [f"| {n} | {FAULTS[n][1]} |" for n in names]
-    lines += ["", "Cell: max |y - yd| over the second half [m] and max |theta| [rad], or the failure time.", "",
-              "| controller | no fault | " + " | ".join(names) + " |", "|---" * (len(names) + 2) + "|"]
+    lines = md.table(("fault", "what"), ([n, FAULTS[n][1]] for n in names))
+    lines += ["", "Cell: max |y - yd| over the second half [m] and max |theta| [rad], or the failure time.", ""]
+    rows = []
 
     def cell(r: dict | None) -> str:
         if r is None:
@@ -212,21 +227,18 @@ def fault_table(records: list[dict]) -> str:
                           and r["scenario"] == "matched" and r["mass_scale"] == 1.2 and r["plant"] == "analytic"), None))]
         for n in names:
             row.append(cell(next((r for r in records if r["controller"] == c and r["variant"] == f"fault-{n}"), None)))
-        lines.append(f"| {c} | " + " | ".join(row) + " |")
-    return "\n".join(lines)
+        rows.append([c, *row])
+    return "\n".join(lines + md.table(("controller", "no fault", *names), rows))
 
 
 def parameter_table(records: list[dict]) -> str:
     from ..config import SCENARIO_PARAMS
 
-    lines = ["| group | parameter | value | source | meaning |", "|---|---|---|---|---|"]
-    for name, p in PLANT_PARAMS.items():
-        lines.append(f"| plant | {name} | {_fmt(p.default)} | {p.source} | {p.doc} |")
-    for name, p in RUN_PARAMS.items():
-        lines.append(f"| run | {name} | {_fmt(p.default)} | {p.source} | {p.doc} |")
-    lines.append("| run | x0 | (0, 0, 0.1, 0) | paper | initial state (section 6) |")
-    for name, p in SCENARIO_PARAMS.items():
-        lines.append(f"| scenario | {name} | {_fmt(p.default)} (preset values in the scenarios) | {p.source} | {p.doc} |")
+    rows = [["plant", name, _fmt(p.default), p.source, p.doc] for name, p in PLANT_PARAMS.items()]
+    rows += [["run", name, _fmt(p.default), p.source, p.doc] for name, p in RUN_PARAMS.items()]
+    rows.append(["run", "x0", "(0, 0, 0.1, 0)", "paper", "initial state (section 6)"])
+    rows += [["scenario", name, f"{_fmt(p.default)} (preset values in the scenarios)", p.source, p.doc]
+             for name, p in SCENARIO_PARAMS.items()]
     from ..controllers import controller_class
 
     seen = set()
@@ -237,8 +249,14 @@ def parameter_table(records: list[dict]) -> str:
         decl = controller_class(r["controller"]).PARAMS
         for name, v in r["params"].items():
             doc = decl[name].doc if name in decl else ""
-            lines.append(f"| {r['controller']} ({r['design']} design) | {name} | {_fmt(v['value'], 6)} | {v['source']} | {doc} |")
-    return "\n".join(lines)
+            rows.append([f"{r['controller']} ({r['design']} design)", name, _fmt(v["value"], 6), v["source"], doc])
+    return "\n".join(md.table(("group", "parameter", "value", "source", "meaning"), rows))
+
+
+def claims_table(claims: list) -> list[str]:
+    """The claims with their verdicts and rules, as the lines of a GFM table."""
+    return md.table(("#", "claim", "verdict", "how it was judged"),
+                    ([c.id, c.text, f"**{c.verdict}**", c.rule] for c in claims))
 
 
 def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[str, str]], diffs: list[dict],
@@ -247,9 +265,7 @@ def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[
     lines = ["# Reproduction of the paper's cart-pendulum results", "",
              f"Generated by `nnsmc reproduce` in {elapsed:.0f} s ({len(records)} runs of 20 s at dt = 1 ms; "
              f"versions {versions()}).", "",
-             "## Claims", "", "| # | claim | verdict | how it was judged |", "|---|---|---|---|"]
-    for c in claims:
-        lines.append(f"| {c.id} | {c.text} | **{c.verdict}** | {c.rule} |")
+             "## Claims", "", *claims_table(claims)]
     lines += ["", "The numbers behind each verdict are in `claims.json`; in short:", ""]
     for c in claims:
         lines.append(f"- claim {c.id}: " + "; ".join(f"{k} = {_short(v)}" for k, v in c.numbers.items()))
@@ -259,17 +275,16 @@ def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[
         eig = ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in v["eigenvalues"])
         lines.append(f"- **{name}** surface: stable = {v['stable']}; zero-dynamics eigenvalues {eig}; "
                      f"singular at theta = {v['singular_theta']}; {v['reason']}.")
-    lines += ["", "Runs of the printed design (forced past the check):", "",
-              "| run | diverged | t_fail [s] | reason |", "|---|---|---|---|"]
-    for r in records:
-        if r["design"] == "paper":
-            lines.append(f"| {r['run_id']} | {_fmt(r['metrics']['diverged'])} | {_fmt(r['metrics']['t_fail'])} | {r['metrics']['reason']} |")
-    lines += ["", "## Analytic model vs MuJoCo twin (same closed loop)", "",
-              "| controller | design | variant | scenario | mass | max abs dy [m] | max abs dtheta [rad] | rms dtheta [rad] | same outcome |",
-              "|---|---|---|---|---|---|---|---|---|"]
-    for d in diffs:
-        lines.append(f"| {d['controller']} | {d['design']} | {d['variant']} | {d['scenario']} | x{d['mass_scale']:g} | "
-                     f"{_fmt(d['max_abs_dy'], 3)} | {_fmt(d['max_abs_dtheta'], 3)} | {_fmt(d['rms_dtheta'], 3)} | {_fmt(d['same_outcome'])} |")
+    lines += ["", "Runs of the printed design (forced past the check):", ""]
+    lines += md.table(("run", "diverged", "t_fail [s]", "reason"),
+                      ([r["run_id"], _fmt(r["metrics"]["diverged"]), _fmt(r["metrics"]["t_fail"]), r["metrics"]["reason"]]
+                       for r in records if r["design"] == "paper"))
+    lines += ["", "## Analytic model vs MuJoCo twin (same closed loop)", ""]
+    lines += md.table(("controller", "design", "variant", "scenario", "mass", "max abs dy [m]", "max abs dtheta [rad]",
+                       "rms dtheta [rad]", "same outcome"),
+                      ([d["controller"], d["design"], d["variant"], d["scenario"], f"x{d['mass_scale']:g}",
+                        _fmt(d["max_abs_dy"], 3), _fmt(d["max_abs_dtheta"], 3), _fmt(d["rms_dtheta"], 3),
+                        _fmt(d["same_outcome"])] for d in diffs))
     sign_rows = [d for d in diffs if d["controller"] == "smc" or d["variant"] == "printed-switching"]
     sat_rows = [d for d in diffs if d not in sign_rows and d["design"] == "default" and d["max_abs_dtheta"] is not None]
     agg = lambda rows, k: max((d[k] for d in rows if d[k] is not None), default=None)  # noqa: E731
@@ -287,7 +302,7 @@ def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[
               "fault parameters are `chosen` (nnsmc.report.runs.FAULTS).", "", fault_table(records), ""]
     for section in extra_sections or []:
         lines += [section, ""]
-    lines += ["## Videos", ""]
+    lines += ["## Videos", "", "`REPORT.html` shows the claims, the figures and these videos on one page.", ""]
     if video_error:
         lines += [f"Videos were not written: {video_error}", ""]
     for f, cap in videos or []:
@@ -365,7 +380,9 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     extra: list[str] = []
     section_videos: list[tuple[str, str]] = []
     if robustness:
-        extra += robustness_sections(out, workers, seed, progress)
+        texts, robustness_figs = robustness_sections(out, workers, seed, progress)
+        extra += texts
+        figs += robustness_figs
         # Beyond the paper: swing-up (figure and video), unmodelled dynamics of the MuJoCo plant.
         from .friction import friction_section
         from .swingup import swingup_section
@@ -374,7 +391,7 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
             text, files = section(out, workers, videos=videos)
             extra.append(text)
             figs.extend((f, c) for f, c in files if f.endswith(".png"))
-            section_videos.extend((f, c) for f, c in files if f.endswith(".mp4"))
+            section_videos.extend((f, c) for f, c in files if not f.endswith(".png"))
     made: list[tuple[str, str]] = []
     video_error = None
     if videos:
@@ -389,15 +406,22 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     outputs.write_atomic(out / "metrics.md", "# Metrics of every run\n\n" + metrics_tables(records) + "\n")
     elapsed = time.perf_counter() - t0
     write_report(out, records, claims, figs, diffs, surfaces, elapsed, made + section_videos, video_error, extra)
+    write_html(out, [c.as_json() for c in claims], figs, made + section_videos, video_error=video_error,
+               intro=f"Generated by nnsmc reproduce in {elapsed:.0f} s ({len(records)} runs; versions {versions()}).")
     return {"records": public, "claims": [c.as_json() for c in claims], "elapsed_s": elapsed, "figures": figs,
             "videos": made + section_videos, "video_error": video_error}
 
 
-def robustness_sections(out: Path, workers: int, seed: int, progress: bool) -> list[str]:
-    """The Monte Carlo robustness section (nnsmc.sweep), if that package is installed."""
+def robustness_sections(out: Path, workers: int, seed: int, progress: bool) -> tuple[list[str], list[tuple[str, str]]]:
+    """The Monte Carlo robustness section (nnsmc.sweep), if that package is installed, and its figures
+    as ``(file relative to out, caption)``."""
     try:
         from ..sweep.robustness import robustness_section
     except ImportError:
-        return []
-    text, _ = robustness_section(out, seed=seed, workers=workers, progress=progress)
-    return [text]
+        return [], []
+    text, paths = robustness_section(out, seed=seed, workers=workers, progress=progress)
+    captions = {"robustness_success.png": "Robustness: success rate of each controller over randomised plants "
+                                          "(Wilson 95 %)",
+                "robustness_metrics.png": "Robustness: metric distributions over randomised plants"}
+    figs = [(Path(p).relative_to(out).as_posix(), captions.get(Path(p).name, Path(p).stem)) for p in paths]
+    return [text], figs

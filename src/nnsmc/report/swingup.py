@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..outputs import write_figure
+from . import markdown as md
 
 from ..controllers.swingup import UPRIGHT_TOL
 
@@ -64,7 +65,8 @@ def _run_all(out: Path, workers: int) -> list[dict[str, Any]]:
         return pool.map(_one, jobs)
 
 
-def _figure(path: Path, recs: list[dict[str, Any]]) -> None:
+def swingup_figure(recs: list[dict[str, Any]]):
+    """The catch of each run in ``recs`` (one per plant): |wrap(θ)|, y, u and E/(m g l) against time."""
     from . import figures  # selects matplotlib's Agg backend
 
     plt = figures.plt
@@ -88,7 +90,7 @@ def _figure(path: Path, recs: list[dict[str, Any]]) -> None:
     axes[1].set_ylabel("y [m]")
     axes[1].axhline(2.0, color="tab:green", lw=0.8)
     axes[2].set_ylabel("u [N]")
-    axes[3].set_ylabel("E / (m g l)")
+    axes[3].set_ylabel("E / (m g l) [-]")
     axes[3].axhline(0.0, color="tab:green", lw=0.8)
     axes[3].set_xlabel("t [s]")
     axes[3].set_xlim(0.0, 10.0)  # the rest of the 20 s run is flat
@@ -96,7 +98,7 @@ def _figure(path: Path, recs: list[dict[str, Any]]) -> None:
     axes[0].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
-    write_figure(fig, path)
+    return figures.tidy(fig)
 
 
 def _fmt(v: Any, spec: str = ".3g") -> str:
@@ -115,7 +117,7 @@ def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) 
     by = {(r["catch"], r["plant"]): r for r in recs}
     made: list[tuple[str, str]] = []
     fig_name = "figures/swingup.png"
-    _figure(out / fig_name, [by[("iansmc", p)] for p in PLANTS])
+    write_figure(swingup_figure([by[("iansmc", p)] for p in PLANTS]), out / fig_name)
     fig_caption = ("Swing-up from hanging caught by IANSMC: |wrap(θ)| (green: the 0.05 rad band), cart position, "
                    "force and the pendulum's energy, both plants, first 10 s")
     made.append((fig_name, fig_caption))
@@ -139,17 +141,17 @@ def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) 
         f"fails the run), scenario none, mass scale {MASS_SCALE:g} (the controllers' model is 20 % light), "
         f"{DURATION:g} s, dt = 1 ms.  t_upright: from then on |wrap(θ)| ≤ {UPRIGHT_TOL:g} rad to the end.",
         "",
-        "| catch | plant | hand-over t [s] | upright from t [s] | final \\|y − 2\\| [m] | max \\|y\\| [m] | max \\|u\\| [N] | result |",
-        "|---|---|---|---|---|---|---|---|",
     ]
+    rows = []
     for c in CATCHERS:
         for p in PLANTS:
             m = by[(c, p)]["metrics"]
             ok = not m["diverged"] and m.get("t_upright") is not None
             result = "holds" if ok else f"fails: {m.get('reason')}"
-            lines.append(f"| {c} | {p} | {_fmt(m.get('t_catch'))} | {_fmt(m.get('t_upright'))} | "
-                         f"{_fmt(m.get('y_err_final'), '.2g')} | {_fmt(by[(c, p)]['y_abs_max'], '.3f')} | "
-                         f"{_fmt(m.get('u_max'), '.0f')} | {result} |")
+            rows.append([c, p, _fmt(m.get("t_catch")), _fmt(m.get("t_upright")), _fmt(m.get("y_err_final"), ".2g"),
+                         _fmt(by[(c, p)]["y_abs_max"], ".3f"), _fmt(m.get("u_max"), ".0f"), result])
+    lines += md.table(("catch", "plant", "hand-over t [s]", "upright from t [s]", "final |y − 2| [m]", "max |y| [m]",
+                       "max |u| [N]", "result"), rows)
     lines += ["", f"![{fig_caption}]({fig_name})", ""]
     for name, caption in made[1:]:
         lines.append(f"Video: [{name}]({name}) ({caption}).")

@@ -19,6 +19,7 @@ from .. import outputs
 from ..errors import InputError
 from ..params import shown
 from ..outputs import write_figure
+from ..report import markdown as md
 from .spec import SweepSpec, build_spec
 from .store import SPEC_FILE, read_results
 
@@ -91,17 +92,26 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
     return format(v, spec) if isinstance(v, float) else str(v)
 
 
-def _plt():
-    import matplotlib
+def _figures():
+    from ..report import figures  # selects matplotlib's Agg backend; the shared figure helpers
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return figures
 
 
-def plot_success(path: Path, rows: list[dict[str, Any]], title: str) -> Path:
-    plt = _plt()
+# The unit of each randomisable parameter (nnsmc.sweep.spec.SWEEP_PARAMS), for the axes of its plots.
+PARAM_UNITS = {"M": "kg", "m": "kg", "L": "m", "J": "kg m^2", "l": "m", "g": "m/s^2", "d1": "m/s^2",
+               "d2_amp": "rad/s^2", "d2_omega": "rad/s", "d2_phase": "rad", "fu1_gain": "1/s^2", "fu2_gain": "1/s^2",
+               "y0": "m", "ydot0": "m/s", "theta0": "rad", "thetadot0": "rad/s", "mass_scale": "-"}
+
+
+def param_label(name: str) -> str:
+    """``name [unit]`` of a randomised parameter (``[-]`` for one without a known unit)."""
+    return f"{name} [{PARAM_UNITS.get(name, '-')}]"
+
+
+def success_figure(rows: list[dict[str, Any]], title: str):
+    """Success rate per controller with its Wilson 95 % interval and the count ``k/n`` on each bar."""
+    plt = _figures().plt
     fig, ax = plt.subplots(figsize=(max(4.5, 1.1 * len(rows) + 2), 3.6))
     x = np.arange(len(rows))
     rate = np.array([r["rate"] for r in rows]) * 100
@@ -115,12 +125,18 @@ def plot_success(path: Path, rows: list[dict[str, Any]], title: str) -> Path:
     ax.set_ylabel("success rate [%] (Wilson 95 %)")
     ax.set_title(title)
     ax.grid(axis="y", alpha=0.3)
-    return write_figure(fig, path)
+    return _figures().tidy(fig)
 
 
-def plot_metrics(path: Path, df, spec: SweepSpec) -> Path:
-    plt = _plt()
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
+def plot_success(path: Path, rows: list[dict[str, Any]], title: str) -> Path:
+    """Write :func:`success_figure`."""
+    return write_figure(success_figure(rows, title), path)
+
+
+def metrics_figure(df, spec: SweepSpec):
+    """Box plots of the main metrics per controller; a log axis only where the values span a decade."""
+    figures = _figures()
+    fig, axes = figures.plt.subplots(2, 3, figsize=(12, 6.5))
     for ax, (key, label, log) in zip(axes.flat, DIST_METRICS):
         data, names = [], []
         for c in spec.controllers:
@@ -132,50 +148,84 @@ def plot_metrics(path: Path, df, spec: SweepSpec) -> Path:
             names.append(c)
         ax.boxplot(data, whis=(0, 100), widths=0.6)
         ax.set_xticks(range(1, len(names) + 1), names, rotation=30, fontsize=8)
-        if log and any(np.isfinite(d).any() for d in data):
-            ax.set_yscale("log")
-        ax.set_title(label, fontsize=9)
+        figures.scale_axis(ax, np.concatenate(data), log)
+        ax.set_ylabel(label, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("Metric distributions per controller (box: quartiles, whiskers: min to max; finite values)", fontsize=10)
-    return write_figure(fig, path)
+    return figures.tidy(fig)
 
 
-def plot_parameter(path: Path, df, spec: SweepSpec, name: str, bins: int = 10) -> Path:
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
+def plot_metrics(path: Path, df, spec: SweepSpec) -> Path:
+    """Write :func:`metrics_figure`."""
+    return write_figure(metrics_figure(df, spec), path)
+
+
+def bin_success(x: np.ndarray, ok: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-bin ``(centres, successes, runs)`` of runs with parameter values ``x`` and outcomes ``ok``.
+
+    ``values``: the distinct finite parameter values of the whole sweep.  With at
+    most ``bins`` of them each is its own bin; otherwise ``bins`` equal-width bins
+    span them.
+    """
+    if len(values) <= bins:
+        centres = np.asarray(values, dtype=float)
+        idx = np.searchsorted(centres, x)
+        idx = np.where((idx < len(centres)) & (centres[np.minimum(idx, len(centres) - 1)] == x), idx, -1)
+    else:
+        edges = np.linspace(values[0], values[-1], bins + 1)
+        centres = 0.5 * (edges[:-1] + edges[1:])
+        idx = np.where(np.isfinite(x), np.clip(np.digitize(x, edges[1:-1]), 0, bins - 1), -1)
+    k = np.array([int(ok[idx == b].sum()) for b in range(len(centres))])
+    n = np.array([int((idx == b).sum()) for b in range(len(centres))])
+    return centres, k, n
+
+
+def parameter_figure(df, spec: SweepSpec, name: str, bins: int = 10):
+    """Success rate in bins of ``name`` (Wilson 95 % bars, ``k/n`` beside each point) and the late error against it."""
+    figures = _figures()
+    fig, (a1, a2) = figures.plt.subplots(1, 2, figsize=(11, 4.2))
     vals = df[name].to_numpy(dtype=float)
     uniq = np.unique(vals[np.isfinite(vals)])
-    edges = uniq if len(uniq) <= bins else np.linspace(uniq[0], uniq[-1], bins + 1)
-    for c in spec.controllers:
+    styles = figures.series_styles(len(spec.controllers))
+    for j, c in enumerate(spec.controllers):
         sub = df[df.controller == c]
         x = sub[name].to_numpy(dtype=float)
         ok = sub.success.to_numpy(dtype=bool)
-        col = COLORS.get(c, None)
-        if len(uniq) <= bins:
-            centres = uniq
-            rates = [ok[x == u].mean() * 100 if (x == u).any() else np.nan for u in uniq]
-        else:
-            idx = np.clip(np.digitize(x, edges[1:-1]), 0, bins - 1)
-            centres = 0.5 * (edges[:-1] + edges[1:])
-            rates = [ok[idx == b].mean() * 100 if (idx == b).any() else np.nan for b in range(bins)]
-        a1.plot(centres, rates, "o-", color=col, label=c, ms=3)
-        err = sub.y_err_late_max.to_numpy(dtype=float)
-        div = sub.diverged.to_numpy(dtype=bool) | ~np.isfinite(err)
-        a2.scatter(x[~div], err[~div], s=6, color=col, alpha=0.6, label=c)
+        col = COLORS.get(c, styles[j][0])
+        centres, k, n = bin_success(x, ok, uniq, bins)
+        has = n > 0
+        rate = np.where(has, 100 * k / np.maximum(n, 1), np.nan)
+        ci = np.array([wilson(int(kk), int(nn)) if nn else (np.nan, np.nan) for kk, nn in zip(k, n)]) * 100
+        err = np.clip(np.vstack([rate - ci[:, 0], ci[:, 1] - rate]), 0.0, None)
+        a1.errorbar(centres[has], rate[has], yerr=err[:, has], fmt="o-", color=col, label=c, ms=3, capsize=3, lw=1.0)
+        for xc, r, kk, nn in zip(centres[has], rate[has], k[has], n[has]):
+            # counts stacked one line per controller, on the side of the point away from the nearer bound
+            dy = 4 + 7 * j if r < 50 else -9 - 7 * j
+            a1.annotate(f"{kk}/{nn}", (xc, r), textcoords="offset points", xytext=(0, dy), ha="center",
+                        fontsize=6, color=col)
+        err_y = sub.y_err_late_max.to_numpy(dtype=float)
+        div = sub.diverged.to_numpy(dtype=bool) | ~np.isfinite(err_y)
+        a2.scatter(x[~div], err_y[~div], s=6, color=col, alpha=0.6, label=c)
         if div.any():
             a2.scatter(x[div], np.full(div.sum(), spec.success["y_err_late_max"] * 20), marker="x", s=14, color=col)
-    a1.set_xlabel(name)
-    a1.set_ylabel("success rate [%]")
+    a1.set_xlabel(param_label(name))
+    a1.set_ylabel("success rate [%] (Wilson 95 %; k/n per bin)")
     a1.set_ylim(-5, 105)
     a1.grid(alpha=0.3)
     a1.legend(fontsize=7, ncol=2)
     a2.axhline(spec.success["y_err_late_max"], color="black", lw=0.8, ls="--")
-    a2.set_yscale("log")
-    a2.set_xlabel(name)
+    err_all = df.y_err_late_max.to_numpy(dtype=float)
+    figures.scale_axis(a2, np.append(err_all, spec.success["y_err_late_max"] * 20))
+    a2.set_xlabel(param_label(name))
     a2.set_ylabel("late max |y - yd| [m] (x: diverged)")
     a2.grid(alpha=0.3)
     fig.suptitle(f"Success and error against {name} ({spec.randomize[name].describe()})", fontsize=10)
-    return write_figure(fig, path)
+    return figures.tidy(fig)
+
+
+def plot_parameter(path: Path, df, spec: SweepSpec, name: str, bins: int = 10) -> Path:
+    """Write :func:`parameter_figure`."""
+    return write_figure(parameter_figure(df, spec, name, bins), path)
 
 
 def describe_spec(spec: SweepSpec) -> list[str]:
@@ -218,14 +268,13 @@ def write_report(out: str | Path, worst: int = 5) -> dict[str, Any]:
              f"- {len(df)} of {spec.n * len(spec.controllers)} runs finished" + ("" if complete else " (the sweep is not complete)"),
              f"- manifest digest `{manifest['digest'][:16]}`, nnsmc {manifest['versions'].get('nnsmc')}, "
              f"mujoco {manifest['versions'].get('mujoco')}, numpy {manifest['versions'].get('numpy')}", "",
-             "## Success rate", "",
-             "| controller | runs | successes | rate | Wilson 95 % | diverged | late max \\|y−yd\\| median / 95 % [mm] | max \\|θ\\| [rad] | max \\|u\\| [N] |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['controller']} | {r['runs']} | {r['successes']} | {100 * r['rate']:.1f} % | "
-                     f"[{100 * r['low']:.1f}, {100 * r['high']:.1f}] % | {r['diverged']} | "
-                     f"{1e3 * r['y_late_median']:.1f} / {1e3 * r['y_late_p95']:.1f} | {_fmt(r['theta_max'], '.3f')} | "
-                     f"{_fmt(r['u_max'], '.0f')} |")
+             "## Success rate", ""]
+    lines += md.table(("controller", "runs", "successes", "rate", "Wilson 95 %", "diverged",
+                       "late max |y−yd| median / 95 % [mm]", "max |θ| [rad]", "max |u| [N]"),
+                      ([r["controller"], r["runs"], r["successes"], f"{100 * r['rate']:.1f} %",
+                        f"[{100 * r['low']:.1f}, {100 * r['high']:.1f}] %", r["diverged"],
+                        f"{1e3 * r['y_late_median']:.1f} / {1e3 * r['y_late_p95']:.1f}", _fmt(r["theta_max"], ".3f"),
+                        _fmt(r["u_max"], ".0f")] for r in rows))
     lines += ["", "![success rate](figures/success_rate.png)", "", "## Metric distributions", "",
               "![metrics](figures/metrics.png)", ""]
     if spec.randomised:
@@ -240,14 +289,14 @@ def write_report(out: str | Path, worst: int = 5) -> dict[str, Any]:
         w = worst_runs(df, c, worst)
         if not len(w):
             continue
-        lines += [f"### {c}", "", "| index | " + " | ".join(params) + " | late max \\|y−yd\\| [m] | max \\|θ\\| [rad] | outcome |",
-                  "|---|" + "---|" * len(params) + "---|---|---|"]
-        cmds = []
+        table_rows, cmds = [], []
         for _, r in w.iterrows():
             outcome = "success" if r.success else str(r.failure)
-            lines.append(f"| {int(r['index'])} | " + " | ".join(f"{float(r[p]):.4g}" for p in params) +
-                         f" | {_fmt(_num(r.y_err_late_max))} | {_fmt(_num(r.theta_max))} | {outcome} |")
+            table_rows.append([int(r["index"]), *(f"{float(r[p]):.4g}" for p in params), _fmt(_num(r.y_err_late_max)),
+                               _fmt(_num(r.theta_max)), outcome])
             cmds.append(replay_command(out, c, int(r["index"])))
+        lines += [f"### {c}", ""]
+        lines += md.table(("index", *params, "late max |y−yd| [m]", "max |θ| [rad]", "outcome"), table_rows)
         lines += ["", "```", *cmds, "```", ""]
     path = outputs.write_atomic(out / "REPORT.md", "\n".join(lines) + "\n")
     return {"report": path, "figures": figs, "figures_dir": figs_dir, "summary": rows}

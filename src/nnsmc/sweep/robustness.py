@@ -14,6 +14,7 @@ from importlib import resources
 from pathlib import Path
 
 from .. import outputs
+from ..report import markdown as md
 from .executors import run_sweep
 from .report import plot_metrics, plot_success, replay_command, summary_table, worst_runs
 from .spec import SweepSpec, load_spec
@@ -70,16 +71,16 @@ def robustness_section(out_dir: str | Path, n: int | None = None, seed: int = 0,
         f"d2_phase ∈ [0, 2π).  The controllers keep the paper's nominal plant and their default designs.  "
         f"A run succeeds if it does not diverge, its late max |y − yd| (second half) is at most "
         f"{spec.success['y_err_late_max'] * 1e3:g} mm and its max |θ| at most {spec.success['theta_max']:g} rad.  "
-        f"Success rates carry Wilson 95 % intervals.", "",
-        "| controller | successes | rate | Wilson 95 % | diverged | late max \\|y−yd\\| median / 95 % / max [mm] | max \\|θ\\| [rad] | max \\|u\\| [N] |",
-        "|---|---|---|---|---|---|---|---|"]
+        f"Success rates carry Wilson 95 % intervals.", ""]
+    cells = []
     for r in rows:
-        sub = df[df.controller == r["controller"]]
-        ymax = float(sub.y_err_late_max.max()) * 1e3
-        lines.append(f"| {r['controller']} | {r['successes']}/{r['runs']} | {100 * r['rate']:.1f} % | "
-                     f"[{100 * r['low']:.1f}, {100 * r['high']:.1f}] % | {r['diverged']} | "
-                     f"{1e3 * r['y_late_median']:.1f} / {1e3 * r['y_late_p95']:.1f} / {ymax:.1f} | "
-                     f"{r['theta_max']:.3f} | {r['u_max']:.0f} |")
+        ymax = float(df[df.controller == r["controller"]].y_err_late_max.max()) * 1e3
+        cells.append([r["controller"], f"{r['successes']}/{r['runs']}", f"{100 * r['rate']:.1f} %",
+                      f"[{100 * r['low']:.1f}, {100 * r['high']:.1f}] %", r["diverged"],
+                      f"{1e3 * r['y_late_median']:.1f} / {1e3 * r['y_late_p95']:.1f} / {ymax:.1f}",
+                      f"{r['theta_max']:.3f}", f"{r['u_max']:.0f}"])
+    lines += md.table(("controller", "successes", "rate", "Wilson 95 %", "diverged",
+                       "late max |y−yd| median / 95 % / max [mm]", "max |θ| [rad]", "max |u| [N]"), cells)
     worst = [(r["controller"], worst_runs(df, r["controller"], 1)) for r in rows]
     lines += ["", "![Robustness: success rates](figures/robustness_success.png)", "",
               "![Robustness: metric distributions](figures/robustness_metrics.png)", "",
