@@ -186,13 +186,17 @@ def test_render_command_in_a_subprocess_exits_cleanly(sine_run, run_module, tmp_
 
 
 @needs_gl
-def test_poster_is_a_grid_of_four_frames(sine_run, tmp_path):
+def test_poster_is_a_grid_of_its_moments(sine_run, tmp_path):
     from PIL import Image
 
-    out = video.write_poster(video.RunRecord.from_dir(sine_run), tmp_path / "p.png",
-                             settings=video.VideoSettings(width=160, height=120))
+    rec = video.RunRecord.from_dir(sine_run)
+    n = len(video.poster_moments([rec])[0])  # start, largest |θ|, largest |u|, end: some may coincide
+    assert 3 <= n <= 4
+    out = video.write_poster(rec, tmp_path / "p.png", settings=video.VideoSettings(width=160, height=120))
+    cols, rows = (2, 2) if n == 4 else (n, 1)
     with Image.open(out) as img:
-        assert img.size == (2 * 160 + 4, 2 * 120 + 4)
+        assert img.size[0] == cols * 160 + (cols - 1) * 4
+        assert rows * 120 + (rows - 1) * 4 < img.size[1] < rows * 120 + (rows - 1) * 4 + 40  # a title band on top
 
 
 def test_without_ffmpeg_the_error_says_how_to_get_one(sine_run, tmp_path, monkeypatch, run_cli):

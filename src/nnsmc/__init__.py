@@ -19,6 +19,10 @@ from .model import CartPoleParams  # noqa: E402
 from . import plugins  # noqa: E402,F401  (NNSMC_PLUGINS and entry points, on a controller name's first miss)
 from .runner import RunResult, run, simulate  # noqa: E402
 from .scenarios import Scenario, scenario  # noqa: E402
+from . import gym as _gym  # noqa: E402  (Gymnasium ids, by name: the environments load when made)
+_gym.register_on_import()  # now or after gymnasium's import; never imports it; nothing without it
+from .report.video import mediapy_ffmpeg as _mediapy_ffmpeg  # noqa: E402  (mediapy finds our ffmpeg; not imported here)
+_mediapy_ffmpeg.install()
 
 __all__ = [
     "CartPoleParams", "InputError", "ModelError", "NnsmcError", "RunConfig", "RunFailed",

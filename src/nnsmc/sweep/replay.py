@@ -8,7 +8,9 @@ trial ``I`` of controller ``C``
   or on its position in it; the tests check it);
 * with the code of ``nnsmc run`` (:func:`nnsmc.runner.simulate` on
   :class:`AnalyticPlant` or :class:`MujocoPlant` built from the trial's true
-  plant), writing its ``trajectory.csv``, ``metrics.json`` and ``config.json``.
+  plant), writing its ``trajectory.csv``, ``metrics.json`` and ``config.json``
+  (:func:`trial_config`: the layout of ``nnsmc run``'s, so ``nnsmc render`` and
+  every reader of a run directory read a replay as they read a run).
 
 The two metric sets are the same bits: both run the same plant step, law and metric
 accumulators (docs/sweeps.md §7; the tests compare them with ``==``).
@@ -20,11 +22,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .. import outputs
+from .. import outputs, scenarios
 from ..metrics import METRIC_KEYS
-from ..versions import versions
 from .engine import run_trials, single_trial, success_of
-from .spec import SweepSpec, Trial
+from .spec import START_INDEX, SweepSpec, Trial
 
 
 def batched_run(spec: SweepSpec, controller: str, trial: Trial) -> dict[str, Any]:
@@ -48,13 +49,44 @@ def max_relative_difference(a: dict[str, Any], b: dict[str, Any]) -> float:
     return worst
 
 
+SAMPLED = "sampled"  # the source of a value that the sweep's [randomize] gave this trial
+
+
+def trial_config(spec: SweepSpec, controller: str, trial: Trial) -> dict[str, Any]:
+    """``config.json`` of a replayed trial, in ``nnsmc run``'s layout (``RunConfig.as_json``).
+
+    The controller's resolved configuration, with the trial's true plant, scenario
+    values, start and mass factor (source ``sampled`` where ``[randomize]`` drew or
+    gridded them), and a ``sweep`` entry saying which run of which sweep it is.
+    """
+    cfg = spec.configs[controller].as_json()
+    sampled = set(trial.sampled)
+    cfg["true_plant"] = {"note": "the trial's true plant (the sweep's base plant with its [randomize] values); "
+                                 "controllers only know the nominal one", **trial.params.as_dict()}
+    cfg["scenario"] = trial.scenario.name
+    params = cfg.setdefault("scenario_params", {})
+    for name in scenarios.PARAM_NAMES:
+        old = params.get(name, {})
+        params[name] = {"value": getattr(trial.scenario, name),
+                        "source": SAMPLED if name in sampled else old.get("source", "sweep")}
+    run = cfg.setdefault("run", {})
+    x0_source = SAMPLED if sampled & set(START_INDEX) else run.get("x0", {}).get("source", "sweep")
+    run["x0"] = {"value": list(trial.x0), "source": x0_source}
+    if "mass_scale" in sampled:  # the trial's factor multiplies the sweep's base plant (SweepSpec.trial)
+        base = run.get("mass_scale", {}).get("value", 1.0)
+        run["mass_scale"] = {"value": base * trial.sampled["mass_scale"], "source": SAMPLED}
+    cfg["sweep"] = {"note": "run of a sweep, alone: the true plant, scenario and start above are the trial's",
+                    "spec": spec.canonical(), "digest": spec.digest(), "controller": controller,
+                    "index": trial.index, "seed": trial.seed, "sampled": trial.sampled}
+    return cfg
+
+
 def replay(spec: SweepSpec, controller: str, index: int, out: str | Path | None = None,
            overwrite: bool = False) -> dict[str, Any]:
     """Run trial ``index`` of ``controller`` both ways; write the single run's files to ``out``."""
     trial = spec.trial(index)
     batch = batched_run(spec, controller, trial)
     single = single_trial(spec, controller, trial)
-    cfg = spec.configs[controller]
     ok, why = success_of(batch, spec.success)
     info = {
         "controller": controller, "plant": spec.plant, "index": index, "seed": trial.seed,
@@ -63,16 +95,8 @@ def replay(spec: SweepSpec, controller: str, index: int, out: str | Path | None 
     }
     if out is not None:
         out = outputs.prepare_dir(out, overwrite=overwrite)
-        outputs.write_trajectory(out / "trajectory.csv", single.columns, single.data)
-        outputs.write_json(out / "metrics.json", single.metrics)
+        outputs.write_run(out, single, extra_config=trial_config(spec, controller, trial))
         outputs.write_json(out / "batch_metrics.json", batch)
-        outputs.write_json(out / "config.json", {
-            "note": "trial of a sweep: the true plant, scenario and start below are the trial's; the controller "
-                    "knows only its nominal plant (controller_config)",
-            "sweep": spec.canonical(), "sweep_digest": spec.digest(), "controller": controller, "index": index,
-            "seed": trial.seed, "sampled": trial.sampled, "true_plant": trial.params.as_dict(),
-            "scenario": {k: getattr(trial.scenario, k) for k in ("name", "d1", "d2_amp", "d2_omega", "d2_phase",
-                                                                 "fu1_gain", "fu2_gain")},
-            "x0": list(trial.x0), "controller_config": cfg.as_json(), "versions": versions()})
+        outputs.note_written(out, out / "batch_metrics.json")
         info["out"] = str(out)
     return info

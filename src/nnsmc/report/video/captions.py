@@ -52,20 +52,30 @@ def _caption_size(h: int, w: int, n_chars: int, sample_line: str) -> int:
     return size
 
 
+def _band(h: int, size: int, n_lines: int) -> tuple[int, int, int]:
+    """Line step, padding and height [px] of a caption band of ``n_lines`` in ``size`` px text."""
+    step = round(size * 1.3)
+    pad = max(2, size // 3)
+    return step, pad, min(h, 2 * pad + step * n_lines)
+
+
+def band_fraction(h: int, w: int, n_lines: int) -> float:
+    """At most the fraction of an ``h`` x ``w`` image's height that a caption of ``n_lines`` covers."""
+    return _band(h, max(9, round(h / 27)), n_lines)[2] / h  # the largest size _caption_size gives
+
+
 def draw_caption(image: np.ndarray, lines: Sequence[str], *, warn_last: bool = False) -> None:
     """Draw ``lines`` of text on a darkened band at the top of ``image`` (in place)."""
     from PIL import Image, ImageDraw
 
     h, w = image.shape[:2]
     greek = _font(9)[1]
-    if not greek:
-        lines = [ln.replace("θ", "theta") for ln in lines]
+    if not greek:  # Pillow's built-in font: ASCII only
+        lines = [ln.replace("θ", "theta").replace("−", "-") for ln in lines]
     longest = max(lines, key=len)
     size = _caption_size(h, w, len(longest), longest)
     font, _ = _font(size)
-    step = round(size * 1.3)
-    pad = max(2, size // 3)
-    band_h = min(h, 2 * pad + step * len(lines))
+    step, pad, band_h = _band(h, size, len(lines))
     band = image[:band_h]
     band //= 3  # darken behind the text
     pil = Image.fromarray(band)
@@ -76,6 +86,15 @@ def draw_caption(image: np.ndarray, lines: Sequence[str], *, warn_last: bool = F
     band[:] = np.asarray(pil)
 
 
+def title_band(width: int, tile_height: int, lines: Sequence[str]) -> np.ndarray:
+    """A dark band ``width`` px wide with ``lines`` in the tiles' caption size (a poster's title)."""
+    longest = max(lines, key=len)
+    size = _caption_size(tile_height, width, len(longest), longest)
+    band = np.full((_band(tile_height, size, len(lines))[2], width, 3), 3 * 40, dtype=np.uint8)  # 40 once darkened
+    draw_caption(band, lines)
+    return band
+
+
 def _fmt(v: float, spec: str) -> str:
     if not math.isfinite(v):
         return "n/a"
@@ -83,10 +102,22 @@ def _fmt(v: float, spec: str) -> str:
     return format(0.0, spec) if float(text) == 0.0 else text  # no "-0.0"
 
 
-def caption_lines(panel: Panel, i: int, t: float) -> tuple[list[str], bool]:
+def caption_line_count(panel: Panel) -> int:
+    """Lines of the caption of ``panel`` while its run goes on (no note, no end-stop contact)."""
+    return 3 + (panel.ghost is not None)
+
+
+def caption_lines(panel: Panel, i: int, t: float, label: str | None = None) -> tuple[list[str], bool]:
+    """The caption of ``panel`` at frame ``i`` (time ``t``) and whether its last line is a warning.
+
+    Time and title; the cart's position, the target ``yd`` and the tracking error ``y − yd``;
+    the pole's angle and the force; then, when they apply, the ghost, an end-stop hit and
+    the note of a run that has ended.  ``label``: what the frame shows (a poster's moment), first.
+    """
     y, _, th, _ = panel.states[i]
-    lines = [f"t = {t:5.2f} s   {panel.title}",
-             f"y = {_fmt(y, '+.3f')} m   θ = {_fmt(th, '+.3f')} rad   u = {_fmt(float(panel.u[i]), '+.1f')} N"]
+    lines = [(f"{label} · " if label else "") + f"t = {t:5.2f} s   {panel.title}",
+             f"y = {_fmt(y, '+.3f')} m   yd = {_fmt(panel.yd, '+.3f')} m   y − yd = {_fmt(y - panel.yd, '+.3f')} m",
+             f"θ = {_fmt(th, '+.3f')} rad   u = {_fmt(float(panel.u[i]), '+.1f')} N"]
     if panel.ghost is not None:
         g = panel.ghost
         lines.append(f"ghost ({g.title}): y = {_fmt(g.states[i, 0], '+.3f')} m, θ = {_fmt(g.states[i, 2], '+.3f')} rad")
@@ -96,5 +127,3 @@ def caption_lines(panel: Panel, i: int, t: float) -> tuple[list[str], bool]:
     if ended:
         lines.append(panel.note)
     return lines, ended
-
-

@@ -15,7 +15,8 @@ import numpy as np
 from ...errors import InputError, RenderError
 from ...model import CartPoleParams
 from .. import gl
-from .captions import caption_lines, draw_caption
+from . import camera
+from .captions import band_fraction, caption_line_count, caption_lines, draw_caption
 from .settings import ARROW_CLIP, ARROW_LENGTH, ARROW_RGBA, CHUNK, GHOST_RGBA, Job, Panel
 
 
@@ -66,20 +67,20 @@ class FrameRenderer:
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
 
     def _camera(self, model: Any, name: str, panel: Panel) -> Any:
-        """``free``: looks at the cart from the front; ``wide``: fixed, frames the start, the
-        target and the whole path; otherwise a camera of the model (``track`` follows the cart)."""
+        """``wide`` (the default): fixed, frames the whole run (:mod:`.camera`); ``free``: looks at
+        the cart from the front and follows it; otherwise a camera of the model (``track``
+        follows the cart)."""
         mj = self._mj
         cam = mj.MjvCamera()
         if name in ("free", "wide"):
             cam.type = mj.mjtCamera.mjCAMERA_FREE
             cam.distance, cam.azimuth, cam.elevation = 2.4, 90.0, -8.0
-            if name == "wide":
-                ys = panel.states[:, 0]
-                lo, hi = min(0.0, panel.yd, float(ys.min())), max(0.0, panel.yd, float(ys.max()))
-                half = (hi - lo) / 2 + 0.5
-                tan = math.tan(math.radians(model.vis.global_.fovy) / 2) * self.job.width / self.job.height
-                cam.distance = max(2.4, half / tan)
-                cam.lookat[:] = ((lo + hi) / 2, 0.0, 0.12)
+            if name == "wide" and panel.extent is not None:
+                model.vis.global_.fovy = camera.FOVY  # a free camera's field of view is the model's
+                # the caption's band, at most 40 % (a tiny image's caption covers most of it anyway)
+                top = min(0.4, band_fraction(self.job.height, self.job.width, caption_line_count(panel)))
+                lookat, cam.distance, cam.elevation = camera.fit(panel.extent, self.job.width, self.job.height, top)
+                cam.lookat[:] = lookat
             return cam
         cid = mj.mj_name2id(model, mj.mjtObj.mjOBJ_CAMERA, name)
         if cid < 0:
@@ -151,7 +152,8 @@ class FrameRenderer:
                 scene.geoms[j].rgba[:] = GHOST_RGBA
         self._add_arrow(scene, data.site_xpos[view["site"]], float(panel.u[i]), view["cart_half"])
         self._renderer.render(out=self._buffer)
-        lines, warn = caption_lines(panel, i, float(self.job.times[i]))
+        label = self.job.labels[i] if self.job.labels else None
+        lines, warn = caption_lines(panel, i, float(self.job.times[i]), label)
         draw_caption(self._buffer, lines, warn_last=warn)
         return self._buffer
 

@@ -14,11 +14,12 @@ from ... import outputs
 from ...errors import InputError
 from ...model import CartPoleParams
 from .. import gl
+from .camera import Extent, run_extent
 
 
 # --- defaults (one place) -----------------------------------------------------------
 WIDTH, HEIGHT, FPS = 640, 480, 30.0
-CAMERA = "track"  # the model's cart-following camera; also "free" (follows the cart) and "wide" (fixed)
+CAMERA = "wide"  # fixed, frames the whole run (.camera); also "free" (follows the cart) and the model's "track"
 SAMPLES = 0  # multisample anti-aliasing of videos (the twin says 4): see the module docstring
 MAX_WIDTH, MAX_HEIGHT = 1920, 1080  # the twin's offscreen buffer (<global offwidth offheight>)
 ARROW_LENGTH = 0.6  # [m] of arrow for |u| = the run's 99th percentile of |u|
@@ -155,6 +156,7 @@ class Panel:
     ghost: "Panel | None" = None
     end_stops: float | None = None  # the run's MuJoCo end stops [m] (drawn, with their contacts)
     contact: np.ndarray | None = None  # (n_frames,) recorded end-stop contact force [N], if any
+    extent: Extent | None = None  # what the camera 'wide' frames (shared by a job's panels)
 
 
 @dataclass
@@ -170,6 +172,7 @@ class Job:
     fps: float
     cols: int = 1
     samples: int = SAMPLES
+    labels: list[str] | None = None  # (n_frames,) what each frame shows, first in its caption (a poster)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -227,13 +230,28 @@ def _note(record: RunRecord) -> str:
     return f"run ended at t = {record.t_end:.3f} s"
 
 
+def record_extent(record: RunRecord, start: float, end: float) -> Extent:
+    """The :class:`~.camera.Extent` of ``record``'s finite rows from ``start`` to ``end`` (every row if none)."""
+    n = record.finite_rows()
+    rows = record.data[:n]
+    sel = (rows[:, 0] >= start - 1e-9) & (rows[:, 0] <= end + 1e-9)
+    rows = rows[sel] if sel.any() else rows
+    return run_extent(rows[:, 1], rows[:, 3], record.yd, record.params().L)
+
+
 def make_panel(record: RunRecord, times: np.ndarray, title: str | None = None,
-               ghost: RunRecord | None = None) -> Panel:
+               ghost: RunRecord | None = None, window: tuple[float, float] | None = None) -> Panel:
+    """The panel of ``record`` at ``times``; ``window``: the time span its camera frames (default: ``times``'s)."""
     states, u, ended = sample(record, times)
-    ghost_panel = make_panel(ghost, times, title=ghost.plant) if ghost is not None else None
+    lo, hi = window if window is not None else (float(np.min(times)), float(np.max(times)))
+    ghost_panel = make_panel(ghost, times, title=ghost.plant, window=(lo, hi)) if ghost is not None else None
+    extent = record_extent(record, lo, hi)
+    if ghost_panel is not None and ghost_panel.extent is not None:
+        extent = extent.union(ghost_panel.extent)
     return Panel(params=asdict(record.params()), dt=record.dt, yd=record.yd, states=states, u=u,
                  ended=ended, title=title or record.title(), t_end=record.t_end, note=_note(record),
-                 ghost=ghost_panel, end_stops=_end_stops(record), contact=sample_column(record, times, "contact_force"))
+                 ghost=ghost_panel, end_stops=_end_stops(record), contact=sample_column(record, times, "contact_force"),
+                 extent=extent)
 
 
 def force_reference(records: Sequence[RunRecord], start: float, end: float) -> float:
@@ -270,7 +288,13 @@ def make_job(records: Sequence[RunRecord], settings: VideoSettings | None = None
         times = frame_times(start, end, settings.fps)
     times = np.asarray(times, dtype=float)
     titles = list(titles) if titles is not None else [r.title() for r in records]
-    panels = [make_panel(r, times, title=titles[i], ghost=ghost) for i, r in enumerate(records)]
+    window = (min(start, float(times.min())), max(end, float(times.max())))
+    panels = [make_panel(r, times, title=titles[i], ghost=ghost, window=window) for i, r in enumerate(records)]
+    shared = panels[0].extent
+    for p in panels[1:]:  # one framing for every panel, so that positions compare across panels
+        shared = shared.union(p.extent)
+    for p in panels:
+        p.extent = shared
     n = len(panels)
     cols = n if n <= 3 else math.ceil(math.sqrt(n))
     u_ref = force_reference(list(records) + ([ghost] if ghost is not None else []), start, max(end, start))
