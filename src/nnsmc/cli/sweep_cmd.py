@@ -5,15 +5,24 @@ from __future__ import annotations
 import argparse
 
 from ..plants import PLANT_NAMES
+from ..scenarios import PRESETS
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from ..sweep.spec import packaged_specs
+
     p = sub.add_parser("sweep", help="Monte Carlo sweep over randomised plants, disturbances and starts",
                        description=__doc__)
-    p.add_argument("--spec", default=None, metavar="FILE.toml", help="sweep spec (docs/sweeps.md); the options below override it")
+    p.add_argument("--spec", default=None, metavar="NAME|FILE.toml",
+                   help=f"sweep spec (docs/sweeps.md): a packaged one by name ({', '.join(packaged_specs())}) "
+                        f"or a TOML file; the options below override it")
     p.add_argument("--controller", action="append", default=None, metavar="NAME",
                    help="controller to sweep (repeatable; replaces the spec's controllers)")
     p.add_argument("--plant", choices=PLANT_NAMES, default=None, help="analytic model or MuJoCo twin (default: the spec's, else analytic)")
+    p.add_argument("--scenario", default=None, help=f"disturbances: {', '.join(PRESETS)} (default: the spec's, else none)")
+    p.add_argument("--mass-scale", default=None, metavar="F",
+                   help="true M and m = nominal times F for every run (default: the spec's, else 1); "
+                        "--randomize mass_scale=uniform:0.8,1.2 draws F per run")
     p.add_argument("--n", default=None, metavar="N", help="runs per controller")
     p.add_argument("--seed", default=None, metavar="S", help="sweep seed (run i uses SeedSequence(S, spawn_key=(i, ...)))")
     p.add_argument("--chunk", default=None, metavar="C", help="trials per batch and per part file (default 1024 analytic, 256 MuJoCo)")
@@ -27,7 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--index", default=None, metavar="I", help="replay run I alone (one controller) and write its trajectory to --out")
     p.add_argument("--force", action="store_true", default=None, help="run sliding surfaces that check-surface rejects")
     p.add_argument("--overwrite", action="store_true", help="with --index: replace the files of an existing --out")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress output (default: a bar on a terminal, else a line every 5 %%)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (results.parquet, parts/, manifest.json)")
     p.set_defaults(func=main)
 
@@ -51,7 +61,8 @@ def main(args: argparse.Namespace) -> int:
     from ..sweep.spec import load_spec
 
     spec = load_spec(args.spec, sets=args.set, randomize=args.randomize, controllers=args.controller,
-                     plant=args.plant, n=args.n, seed=args.seed, chunk=args.chunk, force=args.force)
+                     plant=args.plant, n=args.n, seed=args.seed, chunk=args.chunk, force=args.force,
+                     scenario=args.scenario, mass_scale=args.mass_scale)
     workers = _positive_int("--workers", args.workers)
     if args.index is not None:
         return _replay(spec, args)

@@ -16,6 +16,14 @@ is checked.
 
 :func:`run_chunk` runs one chunk of one controller and returns its table
 columns; it is what the local and Dask executors call.
+
+Progress within a chunk: the loop yields the step it has reached after every
+step (analytic) or compiled stretch (MuJoCo, at most 256 steps), and the driver
+hands that to a :class:`Ticker`, which calls the caller's ``report(done)``
+(``done``: trials' worth of the chunk's first pass) at most every
+:data:`REPORT_EVERY_S` and at every :data:`REPORT_FRACTION` of the chunk.  It
+reads a clock between steps and never touches the arithmetic, so the results
+are the same bits with or without a report.
 """
 
 from __future__ import annotations
@@ -23,9 +31,10 @@ from __future__ import annotations
 import math
 import os
 import socket
+import threading
 import time
 from functools import lru_cache
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -44,6 +53,59 @@ TIMING_COLUMNS = ("chunk_wall_s", "worker")
 # trials per group of a MuJoCo chunk (run_trials): small enough that a group's models and
 # datas stay in one core's cache between its steps (chosen, measured: docs/sweeps.md §9)
 GROUP_SIZE = 16
+# progress within a chunk (chosen): a report at least every 0.2 s of work and at every 5 % of the chunk,
+# so the bar moves several times a second and a quick sweep still shows its steps
+REPORT_EVERY_S = 0.2
+REPORT_FRACTION = 0.05
+
+Report = Callable[[float], None]
+
+
+class Ticker:
+    """Turns the steps reached by a chunk's loops into calls of ``report(done)``.
+
+    ``done`` is the chunk's first pass in trials: loop ``g`` of ``sizes[g]``
+    trials at step ``k`` of ``n_steps`` counts ``sizes[g] * k / n_steps``.  The
+    loops may run on several threads; the reports are serialised and never go
+    back.  A tick costs one comparison until the loop's next due step, which is
+    set from the loop's own pace (about twice per :data:`REPORT_EVERY_S`, and at
+    least every :data:`REPORT_FRACTION` of the run): the clock is read only then.
+    """
+
+    def __init__(self, report: Report | None, sizes: Sequence[int], n_steps: int) -> None:
+        self.report, self.sizes, self.n_steps = report, list(sizes), max(1, n_steps)
+        now = time.monotonic()
+        self.steps = [0] * len(self.sizes)
+        self.due = [1] * len(self.sizes)  # the step at which loop g next looks at the clock
+        self.seen = [(0, now)] * len(self.sizes)  # loop g's step and time at its last look
+        self.max_stride = max(1, int(REPORT_FRACTION * self.n_steps))
+        self.step_of = REPORT_FRACTION * sum(self.sizes) * self.n_steps  # trial-steps between two reports
+        self.last, self.last_t = 0.0, now
+        self.lock = threading.Lock()
+
+    def __call__(self, group: int, k: Any) -> None:
+        if self.report is None:
+            return
+        if k < self.due[group]:
+            self.steps[group] = k
+            return
+        with self.lock:  # one thread at a time, so the reported values never go back
+            k = min(int(k), self.n_steps)
+            self.steps[group] = k
+            now = time.monotonic()
+            k0, t0 = self.seen[group]
+            pace = (k - k0) / (now - t0) if now > t0 else 0.0  # this loop's steps per second
+            self.seen[group] = (k, now)
+            self.due[group] = k + min(self.max_stride, max(1, int(pace * REPORT_EVERY_S / 2)))
+            work = sum(n * s for n, s in zip(self.sizes, self.steps))
+            if work > self.last and (work - self.last >= self.step_of or now - self.last_t >= REPORT_EVERY_S
+                                     or k == self.n_steps):
+                self.last, self.last_t = work, now
+                self.report(work / self.n_steps)
+
+    def end(self, group: int) -> None:
+        """Loop ``group`` has ended (its trials all stopped, or the last step was taken)."""
+        self(group, self.n_steps)
 
 
 def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
@@ -58,14 +120,18 @@ def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float,
     return _drive(gen)
 
 
-def _drive(gen) -> list[dict[str, Any]]:
-    """Run one closed loop (a generator that yields while its plant steps) to its end."""
+def _drive(gen, tick: Ticker | None = None) -> list[dict[str, Any]]:
+    """Run one closed loop (a generator that yields the step it reached) to its end."""
     with np.errstate(all="ignore"):  # a diverging trial's NaN and inf are handled, not warned about
         while True:
             try:
-                next(gen)
+                k = next(gen)
             except StopIteration as stop:
+                if tick is not None:
+                    tick.end(0)
                 return stop.value
+            if tick is not None:
+                tick(0, k)
 
 
 def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
@@ -115,7 +181,7 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
                                               control_every=control_every)
             if k1 > k:
                 k = k1
-                yield  # another group may take the thread
+                yield k  # another group may take the thread
                 if not fault_after_step(k):
                     break
                 if how == RANGE_DONE or how == TIME_STUCK:
@@ -167,7 +233,7 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
             finish(np.arange(len(ids)), False, None, [None] * len(ids))
             break
         plant.step_begin(u, k, trig)
-        yield
+        yield k
         plant.step_end()
         k += 1
         if not fault_after_step(k):
@@ -206,7 +272,8 @@ def single_trial(spec: SweepSpec, controller: str, trial: Trial) -> RunResult:
     return annotate(result, plant, ctrl)  # as nnsmc run: a swing-up's own failure rules, for one
 
 
-def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1) -> list[dict[str, Any]]:
+def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthread: int = 1,
+               report: Report | None = None) -> list[dict[str, Any]]:
     """Outcomes of ``trials`` (in order) under ``controller``, with exact ``y_err_late_max``.
 
     A controller without a compiled law (a plain Python :class:`~nnsmc.controllers.Controller`)
@@ -222,9 +289,18 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
     and data in the core's cache, and a core slowed by other load only takes fewer
     groups (docs/sweeps.md §9).  A trial's result does not depend on its group or
     thread, so the outcomes are the same bits either way (the tests compare them).
+
+    ``report(done)``, if given, is called as the first pass advances (:class:`Ticker`);
+    the second run of the trials that stopped early is not counted.
     """
     if not compiled_law_of(controller):
-        return [{**r.metrics, "rows": len(r.data)} for r in (single_trial(spec, controller, t) for t in trials)]
+        tick = Ticker(report, [1] * len(trials), 1)
+        res = []
+        for j, t in enumerate(trials):
+            r = single_trial(spec, controller, t)
+            res.append({**r.metrics, "rows": len(r.data)})
+            tick.end(j)
+        return res
     cfg = spec.configs[controller]
     n_steps, dt = cfg.n_steps, spec.run["dt"]
     kw = dict(dt=dt, yd=spec.run["yd"], theta_limit=spec.run["theta_limit"], rail=spec.run["rail"],
@@ -237,16 +313,17 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
         return (yield from _closed_loop(plant, make_batch_controller(cfg, len(group)), n_steps, late_start=late,
                                         **kw))
 
-    def once(group: Sequence[Trial], late: Arr) -> list[dict[str, Any]]:
+    def once(group: Sequence[Trial], late: Arr, rep: Report | None = None) -> list[dict[str, Any]]:
         n_groups = min(len(group), max(nthread, -(-len(group) // GROUP_SIZE))) if grouped else 1
         if n_groups < 2:
-            return _drive(loop(group, late))
+            return _drive(loop(group, late), Ticker(rep, [len(group)], n_steps) if rep else None)
         parts = np.array_split(np.arange(len(group)), n_groups)
         gens = [loop([group[i] for i in idx], late[idx]) for idx in parts]
-        return [r for part in _drive_threads(gens, nthread) for r in part]
+        tick = Ticker(rep, [len(idx) for idx in parts], n_steps) if rep else None
+        return [r for part in _drive_threads(gens, nthread, tick) for r in part]
 
     full = late_start_row(n_steps + 1, dt)
-    res = once(trials, np.full(len(trials), full, dtype=np.int64))
+    res = once(trials, np.full(len(trials), full, dtype=np.int64), report)
     early = [i for i, r in enumerate(res) if r["rows"] != n_steps + 1 and r["rows"] > 0]
     if early:
         again = once([trials[i] for i in early], np.array([late_start_row(res[i]["rows"], dt) for i in early]))
@@ -259,7 +336,7 @@ def run_trials(spec: SweepSpec, controller: str, trials: Sequence[Trial], nthrea
     return res
 
 
-def _drive_threads(gens: list, nthread: int) -> list[Any]:
+def _drive_threads(gens: list, nthread: int, tick: Ticker | None = None) -> list[Any]:
     """Run closed loops to their ends on ``nthread`` threads that share one queue of steps.
 
     A loop is advanced by one thread at a time (it is in the queue once); a thread
@@ -291,9 +368,11 @@ def _drive_threads(gens: list, nthread: int) -> list[Any]:
             if i is None or errors:
                 return
             try:
-                next(gens[i])
+                k = next(gens[i])
             except StopIteration as stop:
                 results[i] = stop.value
+                if tick is not None:
+                    tick.end(i)
                 with lock:
                     left[0] -= 1
                     if left[0] == 0:
@@ -304,6 +383,8 @@ def _drive_threads(gens: list, nthread: int) -> list[Any]:
                     errors.append(exc)
                 stop_all()
                 return
+            if tick is not None:
+                tick(i, k)
             todo.put(i)
 
     threads = [threading.Thread(target=worker, name=f"nnsmc-batch-{j}", daemon=True)
@@ -351,11 +432,12 @@ def spec_of(canonical: dict[str, Any] | SweepSpec) -> SweepSpec:
 
 
 def run_chunk(canonical: dict[str, Any] | SweepSpec, controller: str, chunk: int, nthread: int = 1,
-              plugins: Sequence[str] = ()) -> dict[str, list]:
+              plugins: Sequence[str] = (), report: Report | None = None) -> dict[str, list]:
     """The result columns of chunk ``chunk`` of ``controller`` (a worker's task).
 
     ``plugins`` (:func:`nnsmc.plugins.load` names or files) are imported first, so a
-    worker process finds a plugin's controller.
+    worker process finds a plugin's controller.  ``report(done)`` is told how many of
+    the chunk's trials are done, as the chunk goes (:class:`Ticker`).
     """
     from ..plugins import load
 
@@ -364,7 +446,7 @@ def run_chunk(canonical: dict[str, Any] | SweepSpec, controller: str, chunk: int
     t0 = time.perf_counter()
     spec = spec_of(canonical)
     trials = [spec.trial(i) for i in spec.chunk_indices(chunk)]
-    res = run_trials(spec, controller, trials, nthread=nthread)
+    res = run_trials(spec, controller, trials, nthread=nthread, report=report)
     if spec.plant == "mujoco":
         import gc
 

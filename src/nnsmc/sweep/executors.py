@@ -11,6 +11,10 @@ machines with the same software; docs/sweeps.md).
   with the ``spawn`` start method (no server to start);
 * ``scheduler = "tcp://HOST:PORT"``: a :class:`distributed.Client` connected to an
   existing Dask scheduler; every worker of the cluster needs nnsmc installed.
+
+Progress (:mod:`.progress`): a chunk run here reports to the display directly; a
+local worker process puts ``(controller, chunk, done)`` on one queue that this
+process drains every :data:`POLL_S`; a Dask chunk reports when it is done.
 """
 
 from __future__ import annotations
@@ -20,14 +24,18 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator, TextIO
 
 from ..errors import InputError
 from .engine import run_chunk
+from .progress import SweepProgress
 from .spec import SweepSpec
 from .store import ResultStore
 
 CONNECT_TIMEOUT = 10.0  # s for the Dask handshake once the port answers (a refused port fails at once)
+POLL_S = 0.1  # s between two looks at the workers' progress queue (chosen: well under the display's 0.2 s)
+ChunkReport = Callable[[str, int, float], None]
+_PROGRESS_QUEUE: Any = None  # a local worker's queue to the sweep's process (set by _init_worker)
 
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT):
@@ -63,9 +71,21 @@ def _probe(address: str, timeout: float) -> None:
         raise InputError(f"cannot reach the Dask scheduler at {address}: {exc.strerror or type(exc).__name__}") from None
 
 
-def _init_worker() -> None:
+def _init_worker(progress_queue: Any = None) -> None:
+    global _PROGRESS_QUEUE
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # the batches are elementwise; no BLAS threads
+    if progress_queue is not None:
+        progress_queue.cancel_join_thread()  # at exit, never wait to flush a progress message
+    _PROGRESS_QUEUE = progress_queue
     _exit_with_parent(os.getppid())
+
+
+def _pool_chunk(canonical: dict[str, Any], controller: str, chunk: int, nthread: int,
+                plugins: tuple[str, ...]) -> dict[str, list]:
+    """:func:`run_chunk` in a local worker process, reporting on the sweep's progress queue."""
+    q = _PROGRESS_QUEUE
+    report = None if q is None else (lambda done: q.put((controller, chunk, done)))
+    return run_chunk(canonical, controller, chunk, nthread, plugins, report=report)
 
 
 def _exit_with_parent(parent: int, period: float = 0.5) -> None:
@@ -104,7 +124,8 @@ def default_workers() -> int:
 
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, client: Any = None,
-              progress: bool = True, nthread: int | None = None) -> SweepSummary:
+              progress: bool = True, nthread: int | None = None, progress_stream: TextIO | None = None,
+              bar: bool | None = None) -> SweepSummary:
     """Run every missing chunk of ``spec`` into ``out`` and rebuild ``results.parquet``.
 
     Parameters
@@ -115,13 +136,16 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, c
         Run the chunks on this Dask cluster (see :func:`connect`).
     nthread : int, optional
         Threads of each MuJoCo batch (default: cores / workers; 1 on a cluster).
+    progress : bool
+        Show the sweep's progress (:class:`~nnsmc.sweep.progress.SweepProgress`) on
+        ``progress_stream`` (default stderr): a bar on a terminal (``bar`` forces
+        either form), else one-line updates.
     """
     import sys
 
-    from tqdm import tqdm
-
     from .batch_controllers import compiled_law_of
 
+    spec.check_start()  # before anything is written
     for c in spec.controllers:
         if not compiled_law_of(c):
             print(f"sweep: {c} has no compiled law, so its trials take the slow path: each runs alone through "
@@ -139,24 +163,25 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, workers: int | None = None, c
         nthread = 1 if client is not None else max(1, (os.cpu_count() or 1) // max(1, min(workers, len(todo) or 1)))
     steps = spec.n_steps
     t0 = time.perf_counter()
-    bar = tqdm(total=total, initial=skipped, unit="trial", desc="sweep", disable=not progress, dynamic_ncols=True,
-               smoothing=0.1)
+    # the first chunk's first step compiles (or loads) the kernels: seconds of silence, announced first
+    shown = SweepProgress(total, skipped, steps, stream=progress_stream, bar=bar, announce=True) \
+        if progress and todo else None
     ran = 0
     try:
-        for (c, k), cols in _results(spec, todo, workers, client, nthread):
+        for (c, k), cols in _results(spec, todo, workers, client, nthread, shown.chunk if shown else None):
             store.write_part(c, k, cols)
             ran += size[k]
-            bar.update(size[k])
-            el = time.perf_counter() - t0
-            bar.set_postfix_str(f"{ran * steps / el:.3g} trial-steps/s" if el > 0 else "")
+            if shown is not None:
+                shown.chunk_done(c, k, size[k])
     finally:
-        bar.close()
+        if shown is not None:
+            shown.close()
         store.rebuild()
     return SweepSummary(Path(out), total, ran, skipped, time.perf_counter() - t0, ran * steps)
 
 
-def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client: Any,
-             nthread: int) -> Iterator[tuple[tuple[str, int], dict[str, list]]]:
+def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client: Any, nthread: int,
+             report: ChunkReport | None = None) -> Iterator[tuple[tuple[str, int], dict[str, list]]]:
     from ..plugins import configured
 
     canonical = spec.canonical()
@@ -178,12 +203,25 @@ def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client:
         return
     if workers <= 1 or len(todo) == 1:
         for c, k in todo:
-            yield (c, k), run_chunk(spec, c, k, nthread, plugins)
+            here = None if report is None else (lambda done, c=c, k=k: report(c, k, done))
+            yield (c, k), run_chunk(spec, c, k, nthread, plugins, report=here)
         return
     import multiprocessing as mp
+    import queue as queue_mod
 
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn"),
-                               initializer=_init_worker)
+    ctx = mp.get_context("spawn")
+    progress_queue = ctx.Queue() if report is not None else None
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
+                               initializer=_init_worker, initargs=(progress_queue,))
+
+    def drain() -> None:
+        while progress_queue is not None:
+            try:
+                c, k, done = progress_queue.get_nowait()
+            except queue_mod.Empty:
+                return
+            report(c, k, done)  # type: ignore[misc]
+
     try:
         # at most 2 chunks queued per worker: a killed sweep has few half-done chunks
         pending: dict[Any, tuple[str, int]] = {}
@@ -192,10 +230,15 @@ def _results(spec: SweepSpec, todo: list[tuple[str, int]], workers: int, client:
         while queue or pending:
             while queue and len(pending) < limit:
                 c, k = queue.pop(0)
-                pending[pool.submit(run_chunk, canonical, c, k, nthread, plugins)] = (c, k)
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                pending[pool.submit(_pool_chunk, canonical, c, k, nthread, plugins)] = (c, k)
+            finished, _ = wait(pending, timeout=POLL_S if progress_queue is not None else None,
+                               return_when=FIRST_COMPLETED)
+            drain()
             for fut in finished:
                 key = pending.pop(fut)
                 yield key, fut.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        if progress_queue is not None:
+            progress_queue.close()
+            progress_queue.cancel_join_thread()

@@ -44,6 +44,18 @@ column of the results is the first 64-bit word of
 ``grid`` parameters are not drawn: together they form a Cartesian product
 (in the order of :data:`SWEEP_PARAMS`, the last varying fastest) and run
 ``index`` uses its point ``index mod size``.
+
+``mass_scale`` in ``[randomize]`` is one factor that multiplies the nominal
+``M``, ``m`` and ``J`` together (what ``nnsmc run --mass-scale`` does for one
+run); it cannot be combined with ``M``, ``m`` or ``J`` in ``[randomize]`` nor
+with a top-level ``mass_scale`` other than 1.
+
+A spec is named by a path, or by the name of a packaged spec
+(:func:`packaged_specs`, the files of ``nnsmc/sweep/specs/``).  A sweep whose
+start can fail the success criterion at t = 0 (a ``theta0`` range beyond
+``success.theta_max`` or ``theta_limit``, a ``y0`` range beyond ``rail``) is
+refused before it runs (:meth:`SweepSpec.check_start`), since such runs would
+only measure the spec (docs/sweeps.md §1).
 """
 
 from __future__ import annotations
@@ -56,6 +68,7 @@ import tomllib
 import zlib
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +87,7 @@ from .distributions import Dist, parse_dist, parse_short
 SWEEP_PARAMS: dict[str, tuple[str, str]] = {
     "M": ("plant", "positive"), "m": ("plant", "positive"), "L": ("plant", "positive"),
     "J": ("plant", "nonneg"), "l": ("plant", "positive"), "g": ("plant", "positive"),
+    "mass_scale": ("mass", "positive"),  # the nominal M, m and J times one factor (as nnsmc run --mass-scale)
     "d1": ("scenario", "finite"), "d2_amp": ("scenario", "finite"), "d2_omega": ("scenario", "finite"),
     "d2_phase": ("scenario", "finite"), "fu1_gain": ("scenario", "finite"), "fu2_gain": ("scenario", "finite"),
     "y0": ("start", "finite"), "ydot0": ("start", "finite"), "theta0": ("start", "finite"),
@@ -83,6 +97,8 @@ START_INDEX = {"y0": 0, "ydot0": 1, "theta0": 2, "thetadot0": 3}
 PLANT_KEYS = tuple(k for k, (g, _) in SWEEP_PARAMS.items() if g == "plant")
 SCENARIO_KEYS = tuple(k for k, (g, _) in SWEEP_PARAMS.items() if g == "scenario")
 
+MASS_SCALED = ("M", "m", "J")  # what a drawn mass_scale scales (CartPoleParams.scaled)
+
 SUCCESS_DEFAULTS = {"y_err_late_max": 0.05, "theta_max": 0.5}
 DEFAULT_CHUNK = {"analytic": 1024, "mujoco": 256}
 MAX_RUNS = 10**8
@@ -91,6 +107,30 @@ TOP_KEYS = ("n", "seed", "chunk", "controllers", "controller", "plant", "scenari
             "yd", "mass_scale", "theta_limit", "rail", "control_period", "x0", "force")
 TABLE_KEYS = ("randomize", "nominal", "controller_params", "success")
 RUN_KEYS = ("duration", "dt", "yd", "mass_scale", "theta_limit", "rail", "control_period")
+
+
+def packaged_specs() -> tuple[str, ...]:
+    """Names of the specs installed with nnsmc (``nnsmc/sweep/specs/NAME.toml``), sorted."""
+    folder = resources.files("nnsmc.sweep") / "specs"
+    return tuple(sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml")))
+
+
+def spec_path(spec: str | Path) -> Path:
+    """The file of ``--spec``: a packaged spec's name (``robustness``), else a path.
+
+    A name wins over a file of the same name in the working directory (write
+    ``./robustness`` for that file).  A string that is neither an existing file
+    nor path-like (no ``/``, no ``.toml``) is an unknown name: a one-line error
+    lists the packaged ones.
+    """
+    if isinstance(spec, str) and spec in packaged_specs():
+        return Path(str(resources.files("nnsmc.sweep") / "specs" / f"{spec}.toml"))
+    path = Path(spec)
+    path_like = isinstance(spec, Path) or "/" in spec or "\\" in spec or spec.endswith(".toml")
+    if not path_like and not path.exists():
+        raise InputError(f"unknown spec {spec!r}: the packaged specs are {', '.join(packaged_specs())} "
+                         f"(or give the path of a TOML file)")
+    return path
 
 
 def _int(name: str, raw: Any, low: int, high: int | None = None) -> int:
@@ -249,7 +289,8 @@ class SweepSpec:
             raise InputError(f"--index {index} is not allowed: the sweep has runs 0 to {self.n - 1}")
         vals = self.sample(index)
         plant = {k: vals[k] for k in PLANT_KEYS if k in vals}
-        params = replace(self.base_params, **plant)
+        base = self.base_params.scaled(vals["mass_scale"]) if "mass_scale" in vals else self.base_params
+        params = replace(base, **plant)
         scen = replace(self.base_scenario, **{k: vals[k] for k in SCENARIO_KEYS if k in vals})
         x0 = list(self.x0)
         for k, i in START_INDEX.items():
@@ -257,6 +298,16 @@ class SweepSpec:
                 x0[i] = vals[k]
         sampled = {k: vals[k] for k in self.randomised}
         return Trial(index, run_seed(self.seed, index), params, scen, tuple(x0), sampled)  # type: ignore[arg-type]
+
+    def check_start(self) -> None:
+        """Refuse a start that can fail the success criterion at t = 0 (a one-line :class:`InputError`).
+
+        ``nnsmc sweep`` (:func:`nnsmc.sweep.executors.run_sweep`) calls this before
+        anything is written: such runs would measure the spec, not the controllers.
+        The engine itself takes any start (the tests make trials fall on purpose).
+        """
+        _check_start(self.randomize, self.x0, self.success, self.run,
+                     any(controller_class(c).stabilising for c in self.controllers))
 
     def n_chunks(self) -> int:
         return -(-self.n // self.chunk)
@@ -303,11 +354,14 @@ def _toml_value(v: Any) -> str:
 def load_spec(path: str | Path | None = None, *, sets: list[str] | None = None,
               randomize: list[str] | None = None, controllers: list[str] | None = None,
               plant: str | None = None, n: Any = None, seed: Any = None, chunk: Any = None,
-              force: bool | None = None) -> SweepSpec:
-    """Read, merge and validate a sweep spec: the file, then ``--set``, ``--randomize``, then the flags."""
+              force: bool | None = None, scenario: str | None = None, mass_scale: Any = None) -> SweepSpec:
+    """Read, merge and validate a sweep spec: the file, then ``--set``, ``--randomize``, then the flags.
+
+    ``path`` is a file or the name of a packaged spec (:func:`spec_path`).
+    """
     data: dict[str, Any] = {}
     if path is not None:
-        data = load_toml(path, "spec file")
+        data = load_toml(spec_path(path), "spec file")
     for pair in sets or []:
         data = _merge(data, parse_set(pair))
     for pair in randomize or []:
@@ -321,7 +375,8 @@ def load_spec(path: str | Path | None = None, *, sets: list[str] | None = None,
     if controllers:
         data.pop("controller", None)
         data["controllers"] = list(controllers)
-    for key, value in (("plant", plant), ("n", n), ("seed", seed), ("chunk", chunk), ("force", force)):
+    for key, value in (("plant", plant), ("n", n), ("seed", seed), ("chunk", chunk), ("force", force),
+                       ("scenario", scenario), ("mass_scale", mass_scale)):
         if value is not None:
             data[key] = value
     return build_spec(data)
@@ -420,6 +475,8 @@ def build_spec(data: dict[str, Any]) -> SweepSpec:
     first = configs[ctrls[0]]
     run = {k: first.run[k].value for k in RUN_KEYS}
     x0_resolved = tuple(float(v) for v in first.run["x0"].value)
+    if "mass_scale" in dists:
+        _check_mass_scale(dists, run["mass_scale"])
     # the base true plant must accept the randomised values (e.g. l only with L)
     spec = SweepSpec(controllers=tuple(ctrls), plant=plant, n=n, seed=seed, chunk=chunk, scenario=scen,
                      design=design, run=run, x0=x0_resolved, nominal=nominal,  # type: ignore[arg-type]
@@ -439,6 +496,41 @@ def _check_support(name: str, dist: Dist) -> None:
         raise InputError(f"[randomize] {name}: the range reaches {lo:g}, but {name} must be > 0")
     if check == "nonneg" and not lo >= 0:
         raise InputError(f"[randomize] {name}: the range reaches {lo:g}, but {name} must be >= 0")
+
+
+def _check_mass_scale(dists: dict[str, Dist], fixed: float) -> None:
+    both = [k for k in MASS_SCALED if k in dists]
+    if both:
+        raise InputError(f"[randomize] mass_scale scales M, m and J together: it cannot be combined with "
+                         f"[randomize] {', '.join(both)} (draw either the factor or the masses)")
+    if fixed != 1.0:
+        raise InputError(f"mass_scale = {fixed:g} and [randomize] mass_scale: give the factor once "
+                         f"(the drawn one multiplies the nominal masses)")
+
+
+def _check_start(dists: dict[str, Dist], x0: tuple[float, ...], success: dict[str, float], run: dict[str, Any],
+                 stabilising: bool) -> None:
+    """Refuse a start that can fail the success criterion at t = 0 (its runs would only measure the spec)."""
+    def reach(name: str) -> tuple[str, float]:
+        if name in dists:
+            lo, hi = dists[name].support()
+            return f"the {name} range [{lo:g}, {hi:g}]", max(abs(lo), abs(hi))
+        v = x0[START_INDEX[name]]
+        return f"the start's {name} = {v:g}", abs(v)
+
+    what, th = reach("theta0")
+    bounds = [("success.theta_max", success["theta_max"], "fail the success criterion")]
+    if stabilising and run["theta_limit"] is not None:
+        bounds.append(("theta_limit", run["theta_limit"], "stop (diverged)"))
+    for key, bound, fate in bounds:
+        if not th <= bound:
+            raise InputError(f"{what} reaches |theta| = {th:g} rad > {key} = {bound:g} rad: the runs beyond it "
+                             f"{fate} at t = 0; narrow the range or raise {key}")
+    if run["rail"] is not None:
+        what, y = reach("y0")
+        if not y <= run["rail"]:
+            raise InputError(f"{what} reaches |y| = {y:g} m > rail = {run['rail']:g} m: the runs beyond it "
+                             f"stop (diverged) at t = 0; narrow the range or widen the rail")
 
 
 def _check_surface(cfg: RunConfig) -> None:
