@@ -26,7 +26,8 @@ from .. import kernels
 from ..model import State
 from ..params import Param
 from .limits import U_MAX_PARAM
-from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SURFACE_PARAMS, HierarchicalSMC
+from ..tuning import Tunable, tuned_design
+from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, HierarchicalSMC
 
 
 class IANSMC(HierarchicalSMC):
@@ -52,7 +53,19 @@ class IANSMC(HierarchicalSMC):
         "adapt_sign": Param("proof", "chosen", "sign of eq. 29: proof (makes eq. 31 cancel) or printed", kind="str", choices=("proof", "printed")),
         "u_max": U_MAX_PARAM,
     }
+    # docs/fairness.md: SMC's reaching gain, then one tuning procedure for the network (nnsmc tune)
+    FAIR = {"eta": (SMC_ETA, "chosen")}
+    TUNE = {
+        "eta1": Tunable(0.01, 1000.0, log=True),
+        "eta2": Tunable(0.001, 100.0, log=True),
+        "eta3": Tunable(0.001, 100.0, log=True),
+        "rbf_nodes": Tunable(3, 15, integer=True),
+        "rbf_span": Tunable(0.05, 2.0, log=True),
+        "rbf_width": Tunable(0.02, 1.0, log=True),
+    }
     DESIGNS = {"default": DEFAULT_SURFACE, "paper": PAPER_SURFACE}
+    if (_tuned := tuned_design("iansmc", DEFAULT_SURFACE, FAIR)) is not None:
+        DESIGNS["tuned"] = _tuned
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)

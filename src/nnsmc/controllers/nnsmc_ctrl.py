@@ -35,6 +35,7 @@ from .base import Controller
 from .rbf import grid_centres
 from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, default_gain_at_upright
 from ..surface import Surface
+from ..tuning import Tunable, tuned_design
 
 
 class NNSMC(Controller):
@@ -56,8 +57,20 @@ class NNSMC(Controller):
         "rbf_span_thetadot": Param(1.5, "chosen", "centres of theta_dot on [-span, span] [rad/s]", check="positive"),
         "rbf_width": Param(1.0, "chosen", "width of every node in the scaled input (z / span)", check="positive"),
     }
+    # docs/fairness.md: K already gives SMC's switching authority; one tuning procedure for the network
+    FAIR: dict = {}
+    TUNE = {
+        "gamma": Tunable(0.001, 1.0, log=True),
+        "rbf_per_dim": Tunable(2, 5, integer=True),
+        "rbf_span_ydot": Tunable(0.2, 3.0, log=True),
+        "rbf_span_theta": Tunable(0.05, 1.0, log=True),
+        "rbf_span_thetadot": Tunable(0.3, 5.0, log=True),
+        "rbf_width": Tunable(0.2, 3.0, log=True),
+    }
     DESIGNS = {"default": {**DEFAULT_SURFACE, "K": (lambda p: round(SMC_ETA / default_gain_at_upright(p), 6), "chosen")},
                "paper": PAPER_SURFACE}
+    if (_tuned := tuned_design("nnsmc", DESIGNS["default"], FAIR)) is not None:
+        DESIGNS["tuned"] = _tuned
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
