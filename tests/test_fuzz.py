@@ -114,3 +114,48 @@ def test_fuzz_sweep(run_cli, tmp_path, n, controller, randomize, sets):
         argv += ["--set", f"{k}={v}"]
     status, _, err = run_cli(*argv)
     _check(status, err, out)
+
+
+@settings(max_examples=FUZZ_EXAMPLES // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(opts=run_args, sets=set_args)
+def test_fuzz_compare(run_cli, tmp_path, opts, sets):
+    out = tmp_path / f"cmp{next(_counter)}"
+    argv = ["compare", "--out", out]
+    for k, v in opts.items():
+        if k != "--plant":  # compare runs both plants
+            argv += [k, v]
+    if "--duration" not in opts:
+        argv += ["--duration", "0.05"]
+    for k, v in sets:
+        argv += ["--set", f"{k}={v}"]
+    status, _, err = run_cli(*argv)
+    _check(status, err, out)
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    from nnsmc.cli import main
+
+    base = tmp_path_factory.mktemp("fuzzruns")
+    for name, ctrl in (("a", "smc-sat"), ("b", "iansmc")):
+        assert main(["run", "--controller", ctrl, "--duration", "0.1", "--out", str(base / name)]) == 0
+    return base
+
+
+@settings(max_examples=FUZZ_EXAMPLES // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(dirs=st.lists(st.sampled_from(["a", "b", "missing", "a/trajectory.csv"]), min_size=1, max_size=3),
+       columns=st.sampled_from([None, "y,theta,u", "S", "t", "y,,u", "nope", "u_cmd", "y,y"]),
+       window=st.sampled_from([None, "0,0.05", "0.05,0", "0,0", "nan,1", "5,6", "a,b", "0", "-1,1e308"]),
+       name=st.sampled_from(["p.png", "p.jpg", "sub/p.png", "p"]))
+def test_fuzz_plot(run_cli, two_runs, tmp_path, dirs, columns, window, name):
+    sub = tmp_path / f"plot{next(_counter)}"
+    sub.mkdir()
+    argv = ["plot", *[str(two_runs / d) for d in dirs], "--out", sub / name]
+    if columns is not None:
+        argv += ["--columns", columns]
+    if window is not None:
+        argv += [f"--window={window}"]
+    status, _, err = run_cli(*argv)
+    _check(status, err, sub)

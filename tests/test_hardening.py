@@ -260,3 +260,38 @@ def test_python_stepped_rows_flushed_in_blocks_keep_their_bits(monkeypatch):
     whole = runner.run(cfg)
     assert flushed.data.shape == whole.data.shape and "u_cmd" in flushed.columns
     assert flushed.data.tobytes() == whole.data.tobytes()
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    from nnsmc.cli import main
+
+    out = tmp_path_factory.mktemp("short") / "run"
+    assert main(["run", "--controller", "smc-sat", "--duration", "0.2", "--out", str(out)]) == 0
+    return out
+
+
+UNWRITABLE = "/proc/nnsmc-unwritable"  # even root cannot create files in /proc
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "--controller", "smc", "--duration", "0.1", "--out", UNWRITABLE],
+    ["run", "--controller", "smc", "--duration", "0.1", "--out", "{tmp}/r", "--video", "/proc/v.mp4"],
+    ["render", "{run}", "--out", "/proc/v.webm"],
+    ["render", "{run}", "--poster", "/proc/p.png"],
+    ["plot", "{run}", "--out", "/proc/p.png"],
+    ["compare", "--controller", "smc", "--duration", "0.1", "--out", UNWRITABLE],
+    ["tune", "--controller", "iansmc", "--out", UNWRITABLE],
+    ["crosscheck", "--out", UNWRITABLE],
+    ["sweep", "--controller", "smc", "--n", "4", "--out", UNWRITABLE],
+    ["reproduce", "--no-video", "--out", UNWRITABLE],
+])
+def test_an_unwritable_output_is_refused_before_any_work(argv, short_run, tmp_path, capsys):
+    from nnsmc.cli import main
+
+    argv = [a.format(run=short_run, tmp=tmp_path) for a in argv]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    (line,) = captured.err.strip().splitlines()
+    assert "/proc/" in line and ("not writable" in line or "cannot create" in line), line
+    assert "wrote" not in captured.out and not (tmp_path / "r").exists()

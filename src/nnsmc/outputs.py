@@ -15,7 +15,7 @@ import os
 import tempfile
 import warnings
 from pathlib import Path
-from typing import Any, BinaryIO, Callable
+from typing import Any, BinaryIO, Callable, Sequence
 
 import numpy as np
 
@@ -66,16 +66,27 @@ def probe_writable(directory: str | Path, what: str) -> None:
     os.unlink(tmp)
 
 
-def check_output_file(path: str | Path, overwrite: bool, what: str = "output file") -> Path:
-    """Before any work: ``path`` can be written (its directory exists and takes files) and,
-    unless ``overwrite``, does not exist."""
+def check_output_file(path: str | Path, overwrite: bool | None = None, what: str = "output file", *,
+                      suffixes: Sequence[str] = (), made: str | Path | None = None) -> Path:
+    """Before any work: ``path`` can be written.
+
+    Its name ends in one of ``suffixes`` (any, if empty); its directory exists (or is
+    ``made``, a directory the command creates first) and takes files; it is not a
+    directory; and, when ``overwrite`` is given, it does not exist unless ``overwrite``.
+    """
     path = Path(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        listed = suffixes[0] if len(suffixes) == 1 else ", ".join(suffixes[:-1]) + " or " + suffixes[-1]
+        raise InputError(f"{path}: the file name must end in {listed}")
     if path.is_dir():
-        raise InputError(f"{what} {path} is a directory")
-    if not path.parent.is_dir():
-        raise InputError(f"the directory of {what} {path} does not exist")
-    refuse_existing(path, overwrite, what)
-    probe_writable(path.parent, f"the directory of {what} {path}")
+        raise InputError(f"{path} is a directory")
+    coming = made is not None and path.parent.resolve() == Path(made).resolve()
+    if not path.parent.is_dir() and not coming:
+        raise InputError(f"{path}: directory {path.parent} does not exist")
+    if overwrite is not None:
+        refuse_existing(path, overwrite, what)
+    if not coming:
+        probe_writable(path.parent, f"the directory of {path}")
     return path
 
 
