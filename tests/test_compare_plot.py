@@ -239,8 +239,8 @@ def test_compare_overwrite_contract(tmp_path):
     assert "--overwrite" in line and (out / "compare.json").read_text() == before
     # files nnsmc wrote before (a render into a run directory, say) do not survive --overwrite; a user's do
     stale = out / "mujoco" / "video.mp4"
-    stale.write_bytes(b"old")
-    outputs.note_written(out / "mujoco", stale)
+    status, _, err = cli("render", out / "mujoco", "--width", "64", "--height", "48", "--fps", "5")
+    assert status == 0 and stale.is_file(), err
     (out / "notes.txt").write_text("mine")
     status, _, err = cli(*args[:-2], "--mass-scale", "1.2", "--out", out, "--overwrite")
     assert status == 0, err

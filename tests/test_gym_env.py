@@ -343,3 +343,24 @@ def test_reward_is_dm_controls_tolerance_reward():
                                                                      abs=1e-15)
         assert task.get_reward(Physics(y, th, u)) == balance_reward(y, th, u, 2.0, 42.8)  # one implementation
     assert force_reference(20.0, 1.8, 9.81) == pytest.approx(42.8, abs=0.05)
+
+
+def test_a_config_files_plant_and_scenario_apply_unless_given(tmp_path):
+    from nnsmc.gym.cartpendulum import CartPendulumEnv
+
+    path = tmp_path / "env.toml"
+    path.write_text('plant = "mujoco"\nscenario = "matched"\n')
+    env = CartPendulumEnv(config_file=str(path))
+    assert (env.config.plant, env.config.scenario) == ("mujoco", "matched")
+    env.close()
+    env = CartPendulumEnv(plant="analytic", config_file=str(path))
+    assert (env.config.plant, env.config.scenario) == ("analytic", "matched")
+    env.close()
+    assert CartPendulumEnv().config.plant == "analytic"
+
+
+def test_the_wide_camera_of_finished_runs_is_refused():
+    from nnsmc.gym.cartpendulum import CartPendulumEnv
+
+    with pytest.raises(InputError, match="wide"):
+        CartPendulumEnv(render_mode="rgb_array", camera="wide")

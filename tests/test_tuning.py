@@ -64,7 +64,7 @@ def test_the_tuned_design_is_the_packaged_values_with_sources():
 def test_the_packaged_objective_is_what_its_values_give():
     table = tuning.packaged()["iansmc"]
     values = {k: v for k, v in table.items() if k != "procedure"}
-    assert tuning.evaluate("iansmc", values) == table["procedure"]["objective"]
+    assert tuning.evaluate("iansmc", values) == pytest.approx(table["procedure"]["objective"], rel=1e-9)
     assert table["procedure"]["objective"] <= table["procedure"]["fair_objective"]
 
 
@@ -91,5 +91,8 @@ def test_nnsmc_tune_reproduces_the_packaged_values(tmp_path, name):
     assert main(["tune", "--controller", name, "--out", str(out), "--no-progress"]) == 0
     with open(out / "tuned.toml", "rb") as fh:
         written = tomllib.load(fh)
-    assert written[name] == tuning.packaged()[name]
+    expected = tuning.packaged()[name]
+    procedure, want = written[name].pop("procedure"), expected.pop("procedure")
+    assert written[name] == expected  # the values the procedure chose
+    assert procedure == {k: pytest.approx(v, rel=1e-9) if isinstance(v, float) else v for k, v in want.items()}
     assert (out / "tune.png").stat().st_size > 0

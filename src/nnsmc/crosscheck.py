@@ -64,7 +64,7 @@ def compare_case(case: Case, mujoco_integrator: str = "rk4", analytic_integrator
     out["mass_scale"] = case.mass_scale
     out["duration"] = case.duration
     out["integrators"] = {"analytic": analytic_integrator, "mujoco": mujoco_integrator}
-    for key in ("max_abs_dy", "max_abs_dtheta", "max_abs_du"):
+    for key in ("max_abs_dy", "max_abs_dtheta", "max_abs_du", "rows_compared"):
         out[key] = diff[key]
     out["diverged"] = {"analytic": a.diverged, "mujoco": m.diverged}
     out["theta_range"] = [float(np.min(a.x[:, 2])), float(np.max(a.x[:, 2]))]
@@ -133,14 +133,20 @@ def crosscheck(cases: Iterable[Case] = OPEN_LOOP_CASES, closed_loop: Iterable[Ca
         "distributed pole (J=0.01, l=0.2)": dynamics_check(CartPoleParams(J=0.01, l=0.2), seed=seed + 2),
     }
     for r in report["trajectories"]:
-        r["within_tolerance"] = bool(r["max_abs_dy"] <= 1e-6 and r["max_abs_dtheta"] <= 1e-6
-                                     and r["rows"]["analytic"] == r["rows"]["mujoco"])
+        # every row compared (a NaN row is skipped by the differences, so it must fail here), the same outcome
+        whole = r["rows_compared"] == r["rows"]["analytic"] == r["rows"]["mujoco"]
+        same = r["diverged"]["analytic"] == r["diverged"]["mujoco"]
+        r["within_tolerance"] = bool(whole and same and r["max_abs_dy"] <= 1e-6 and r["max_abs_dtheta"] <= 1e-6)
     report["closed_loop"] = [r["case"] for r in report["trajectories"][len(cases):]]
     # the open-loop cases judge the twin; a closed loop also measures how the controller amplifies a difference
     ok_traj = all(r["within_tolerance"] for r in report["trajectories"][: len(cases)])
     ok_dyn = all(d["mass_matrix_max_rel_err"] <= 1e-9 and d["qacc_max_rel_err"] <= 1e-9 for d in report["dynamics"].values())
     report["passed"] = bool(ok_traj and ok_dyn)
     return report
+
+
+def _e(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.2e}"
 
 
 def markdown(report: dict[str, Any]) -> str:
@@ -156,7 +162,7 @@ def markdown(report: dict[str, Any]) -> str:
         kind = " (closed loop)" if r["case"] in closed else ""
         within = "" if "within_tolerance" not in r else "yes" if r["within_tolerance"] else "**no**"
         rows.append([f"{r['case']}{kind}", r["controller"], r["scenario"], f"x{r['mass_scale']:g}", integ,
-                     f"{r['max_abs_dy']:.2e}", f"{r['max_abs_dtheta']:.2e}", f"{r['max_abs_du']:.2e}", within])
+                     *(_e(r[k]) for k in ("max_abs_dy", "max_abs_dtheta", "max_abs_du")), within])
     lines += table(("case", "controller", "scenario", "mass", "integrators (analytic / MuJoCo)", "max abs dy [m]",
                     "max abs dtheta [rad]", "max abs du [N]", "within 1e-6"), rows)
     lines += ["", "Mass matrix and qacc of the compiled MJCF against eq. 1 at random states (relative error):", ""]

@@ -102,6 +102,14 @@ def note_written(directory: str | Path, *files: str | Path) -> None:
     write_atomic(listed, "".join(n + "\n" for n in names))
 
 
+def note_beside(path: str | Path) -> None:
+    """List ``path`` in its directory's :data:`WRITTEN` list when that directory is one nnsmc
+    wrote (it has the list): a video rendered into a run directory later is removed with it."""
+    path = Path(path)
+    if (path.parent / WRITTEN).is_file():
+        note_written(path.parent, path)
+
+
 def refuse_existing(path: str | Path, overwrite: bool, what: str = "output file") -> None:
     """A file that exists is replaced only with ``--overwrite``."""
     path = Path(path)

@@ -306,12 +306,13 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     return RunResult(columns=BASE_COLUMNS + names + extra_names, data=data, metrics=m, reason=reason)
 
 
-def preflight(cfg: RunConfig) -> Controller:
+def preflight(cfg: RunConfig, runs: int = 1) -> Controller:
     """Everything ``run(cfg)`` would refuse before simulating, without simulating: the controller
-    (which may refuse its parameters) and the memory its trajectory needs."""
+    (which may refuse its parameters) and the memory its trajectory needs (``runs`` such
+    trajectories held at once)."""
     controller = make_controller(cfg)
     width = len(BASE_COLUMNS) + len(controller.signal_names) + len(fault_columns(cfg.faults_obj()))
-    check_trajectory_fits(cfg.n_steps + 2, width)
+    check_trajectory_fits(runs * (cfg.n_steps + 2), width)
     return controller
 
 

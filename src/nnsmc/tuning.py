@@ -22,6 +22,8 @@ and writes the same values (tests/test_tuning.py).
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -211,12 +213,17 @@ def _is_int(controller: str, name: str) -> bool:
     return controller_class(controller).PARAMS[name].kind == "int"
 
 
-def packaged(path: Path = PACKAGED) -> dict[str, dict[str, Any]]:
-    """The packaged tuned values, controller -> table (empty when the file is absent)."""
+@functools.lru_cache(maxsize=4)
+def _load(path: Path) -> dict[str, dict[str, Any]]:
     if not path.is_file():
         return {}
     with open(path, "rb") as fh:
         return tomllib.load(fh)
+
+
+def packaged(path: Path = PACKAGED) -> dict[str, dict[str, Any]]:
+    """The packaged tuned values, controller -> table (empty when the file is absent); a copy."""
+    return copy.deepcopy(_load(path))
 
 
 def tuned_design(controller: str, base: dict[str, tuple[Any, str]], fair: dict[str, tuple[Any, str]]) -> dict[str, tuple[Any, str]] | None:

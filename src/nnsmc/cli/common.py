@@ -25,6 +25,11 @@ def bounded_int(low: int, high: int | None = None):
     return parse
 
 
+def shown(v: object, digits: int = 4) -> str:
+    """A metric in a summary line: ``n/a`` for None, ``digits`` significant digits for a float."""
+    return "n/a" if v is None else f"{v:.{digits}g}" if isinstance(v, float) else str(v)
+
+
 SEED = bounded_int(0, 2**63 - 1)  # numpy's SeedSequence takes any non-negative integer; 63 bits is plenty
 
 

@@ -20,7 +20,7 @@ from .. import outputs
 from ..config import RunConfig
 from ..errors import InputError
 from ..params import UNMODELLED_NAMES
-from .common import add_run_options, config_from_args
+from .common import add_run_options, config_from_args, shown
 from .run_cmd import check_run_surface
 
 
@@ -57,23 +57,20 @@ def summary(report: dict) -> str:
     same = f"both {ends['analytic']}" if report["same_outcome"] else \
         f"analytic {ends['analytic']}, mujoco {ends['mujoco']}"
 
-    def fmt(v):
-        return "n/a" if v is None else f"{v:.3g}"
-
     return (f"{report['controller']}, scenario {report['scenario']}, mass x{report['mass_scale']:g}: {same}; "
-            f"max|dy| {fmt(report['max_abs_dy'])} m, max|dtheta| {fmt(report['max_abs_dtheta'])} rad, "
-            f"rms dtheta {fmt(report['rms_dtheta'])} rad, max|du| {fmt(report['max_abs_du'])} N")
+            f"max|dy| {shown(report['max_abs_dy'], 3)} m, max|dtheta| {shown(report['max_abs_dtheta'], 3)} rad, "
+            f"rms dtheta {shown(report['rms_dtheta'], 3)} rad, max|du| {shown(report['max_abs_du'], 3)} N")
 
 
 def main(args: argparse.Namespace) -> int:
     from ..plant_compare import INTEGRATOR, PLANTS, differences, run_both
     from ..report.overlay import Series, plant_overlay
-    from ..runner import make_controller
+    from ..runner import preflight
 
     cfgs = configs(args)
     check_run_surface(cfgs["analytic"], force=args.force)  # one nominal plant and surface for both runs
-    for cfg in cfgs.values():
-        make_controller(cfg)  # a controller that refuses its parameters fails before any file exists
+    for cfg in cfgs.values():  # a controller that refuses its parameters, runs too long to hold: before any file exists
+        preflight(cfg, runs=len(cfgs))  # both trajectories are held at once
     out = outputs.prepare_dir(args.out, overwrite=args.overwrite)
     dirs = {plant: outputs.prepare_dir(out / plant, overwrite=args.overwrite) for plant in PLANTS}
     results = run_both(cfgs)

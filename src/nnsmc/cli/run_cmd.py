@@ -10,7 +10,7 @@ from ..errors import InputError
 from .. import outputs
 from ..runner import preflight, run
 from . import render_cmd
-from .common import add_run_options, config_from_args
+from .common import add_run_options, config_from_args, shown
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -46,12 +46,9 @@ def summary(result) -> str:
     head = f"{cfg.controller} on {cfg.plant}, scenario {cfg.scenario}, mass x{cfg.run['mass_scale'].value:g}"
     status = f"DIVERGED at t = {m['t_fail']:.3f} s ({result.reason})" if m["diverged"] else "completed"
 
-    def fmt(v):
-        return "n/a" if v is None else f"{v:.4g}"
-
-    return (f"{head}: {status}\n  |y-yd| final {fmt(m['y_err_final'])} m, late max {fmt(m['y_err_late_max'])} m, "
-            f"max|theta| {fmt(m['theta_max'])} rad, settling {fmt(m['settling_time_y'])} s, "
-            f"max|u| {fmt(m['u_max'])} N, chattering {fmt(m['chattering'])} N/s")
+    return (f"{head}: {status}\n  |y-yd| final {shown(m['y_err_final'])} m, late max {shown(m['y_err_late_max'])} m, "
+            f"max|theta| {shown(m['theta_max'])} rad, settling {shown(m['settling_time_y'])} s, "
+            f"max|u| {shown(m['u_max'])} N, chattering {shown(m['chattering'])} N/s")
 
 
 def main(args: argparse.Namespace) -> int:

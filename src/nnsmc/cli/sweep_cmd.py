@@ -6,6 +6,7 @@ import argparse
 
 from ..plants import PLANT_NAMES
 from ..scenarios import PRESETS
+from .common import shown
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -106,15 +107,12 @@ def _replay(spec, args: argparse.Namespace) -> int:
     info = replay(spec, spec.controllers[0], index, args.out, overwrite=args.overwrite)
     b, s = info["batched"], info["single"]
 
-    def fmt(v):
-        return "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
-
     params = ", ".join(f"{k} = {v:.6g}" for k, v in info["sampled"].items())
     print(f"run {index} of {info['controller']} on {info['plant']} (seed {info['seed']}): {params}")
     print(f"  {'metric':16s} {'batched (sweep)':>18s} {'single (nnsmc run)':>20s}")
     for k in ("y_err_final", "y_err_late_max", "theta_max", "settling_time_y", "iae_y", "u_max", "chattering",
               "diverged", "t_fail", "reason"):
-        print(f"  {k:16s} {fmt(b[k]):>18s} {fmt(s[k]):>20s}")
+        print(f"  {k:16s} {shown(b[k], 6):>18s} {shown(s[k], 6):>20s}")
     print(f"  success: {info['success']}{'' if info['success'] else ' (' + info['failure'] + ')'}; "
           f"largest relative difference batched vs single: {info['max_relative_difference']:.2e}")
     print(f"  wrote {info['out']}/trajectory.csv, metrics.json, batch_metrics.json, config.json")

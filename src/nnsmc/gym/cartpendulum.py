@@ -78,8 +78,10 @@ class CartPendulumEnv(gymnasium.Env):
 
     Parameters
     ----------
-    plant : {"analytic", "mujoco"}
-    scenario : {"none", "matched", "unmatched"}
+    plant : {"analytic", "mujoco"}, optional
+        Default: the config file's, else analytic.
+    scenario : {"none", "matched", "unmatched"}, optional
+        Default: the config file's, else none.
     render_mode : {None, "rgb_array"}
     x0 : sequence of 4 floats, optional
         Initial state (default ``nnsmc run``'s).
@@ -90,7 +92,9 @@ class CartPendulumEnv(gymnasium.Env):
     terminate_on_fall : bool, optional
         Hold the episode to ``theta_limit`` (default true).
     config_file : path, optional
-        An ``nnsmc run --config`` TOML file (its controller is ignored).
+        An ``nnsmc run --config`` TOML file: its plant and scenario apply unless ``plant`` or
+        ``scenario`` is given; its controller is ignored, and controller gains in its
+        ``[params]`` are refused (the agent is the controller).
     width, height, camera
         Size (the videos' defaults) and camera (:data:`CAMERA`) of the rendered frames.
     **params
@@ -99,7 +103,7 @@ class CartPendulumEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / CONTROL_PERIOD)}
 
-    def __init__(self, plant: str = "analytic", scenario: str = "none", *, render_mode: str | None = None,
+    def __init__(self, plant: str | None = None, scenario: str | None = None, *, render_mode: str | None = None,
                  x0: Any = None, x0_spread: Any = None, action_limit: float | None = None,
                  terminate_on_fall: bool | None = None, config_file: Any = None, width: int = WIDTH,
                  height: int = HEIGHT, camera: str = CAMERA, **params: Any) -> None:
@@ -123,6 +127,9 @@ class CartPendulumEnv(gymnasium.Env):
             "x0_spread": Value(_spread(x0_spread), "user" if x0_spread is not None else "chosen"),
             "action_limit": self._action_limit(action_limit),
         }
+        if camera == "wide":  # it frames a recorded run's whole path; an episode's is not known in advance
+            raise InputError("camera = 'wide' is not allowed here: it frames a finished run; choose track, free "
+                             "or a camera of the model")
         settings = VideoSettings(width=width, height=height, camera=camera)
         settings.check()  # bad sizes fail here, not at the first frame
         if render_mode is not None:
@@ -159,7 +166,7 @@ class CartPendulumEnv(gymnasium.Env):
 
     # --- configuration ---------------------------------------------------------------
     @staticmethod
-    def _resolve(plant: str, scenario: str, x0: Any, config_file: Any, params: dict[str, Any]) -> RunConfig:
+    def _resolve(plant: str | None, scenario: str | None, x0: Any, config_file: Any, params: dict[str, Any]) -> RunConfig:
         """``resolve`` with the environment's default control period unless one is given."""
         run_values = {k: v for k, v in params.items() if k in RUN_PARAMS}
         sets = {k: v for k, v in params.items() if k not in RUN_PARAMS}

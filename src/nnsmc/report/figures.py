@@ -42,6 +42,7 @@ CYCLE_COLORS = tuple(f"tab:{c}" for c in ("blue", "orange", "green", "red", "pur
 CYCLE_STYLES = ("-", "--", ":", "-.")
 MAX_DIGITS = 6  # chosen: significant digits of a tick label; a narrower range is widened (constant to 6 digits)
 LOG_MIN_SPAN = 10.0  # chosen: below one decade a log axis only shows one or two ticks; linear reads better
+LOG_FLOOR = 1e-16  # chosen: an exact zero difference still shows on a log axis (round-off of 1 is 1.1e-16)
 SLIDING_UNIT = "[a.u.]"  # S mixes alpha1 s1 [m/s] and alpha2 s2 [rad/s]: no single unit
 
 
@@ -200,7 +201,7 @@ def plant_difference_figure(pairs: list[tuple[str, np.ndarray, np.ndarray]]):
     """|theta_analytic - theta_mujoco| against time for several runs (log scale), each series its own style."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for (label, t, d), (color, ls) in zip(pairs, series_styles(len(pairs))):
-        ax.semilogy(t, np.maximum(d, 1e-16), color=color, ls=ls, lw=1.0, label=label)
+        ax.semilogy(t, np.maximum(d, LOG_FLOOR), color=color, ls=ls, lw=1.0, label=label)
     ax.set_title("Analytic model vs MuJoCo twin, same closed loop: |dtheta|")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("|theta_analytic - theta_mujoco| [rad]")

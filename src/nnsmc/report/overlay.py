@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..errors import InputError
-from .figures import SLIDING_UNIT, series_styles, tidy  # the house's series cycle and plain ticks
+from .figures import LOG_FLOOR, SLIDING_UNIT, series_styles, tidy  # the house's series cycle and plain ticks
 
 _S = SLIDING_UNIT.strip("[]")  # S mixes m/s and rad/s: no single unit
 
@@ -35,7 +35,6 @@ NO_UNIT = "unit not declared"
 # Chosen: |difference| is drawn no lower than this on a log axis (an exact zero,
 # the plants agreeing to the bit, would otherwise vanish from the plot); about
 # the round-off of a double of order one.
-LOG_FLOOR = 1e-16
 
 
 LEGEND_ROWS = 5  # chosen: a legend of more runs than this takes two columns, to keep the top panel visible

@@ -17,13 +17,14 @@ from .. import outputs
 from ..config import resolve
 from ..outputs import write_figure
 from ..params import PLANT_PARAMS, RUN_PARAMS
+from ..plant_compare import trajectory_differences
 from ..surface import Surface, admissibility
 from ..versions import versions
 from . import claims as claims_mod
 from . import figures
 from . import markdown as md
 from .html import write_html
-from .runs import ALL_CONTROLLERS, FAULTS, PAPER_CONTROLLERS, RunSpec, execute, run_matrix
+from .runs import ALL_CONTROLLERS, FAULTS, RunSpec, execute, run_matrix
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
@@ -148,11 +149,9 @@ def plant_differences(records: list[dict]) -> list[dict]:
             continue
         a, m = pair["analytic"]["_data"], pair["mujoco"]["_data"]
         n = min(len(a), len(m))
-        ok = np.isfinite(a[:n, 1]) & np.isfinite(m[:n, 1])
+        diff = trajectory_differences(a, m)  # the one comparison (nnsmc compare, crosscheck)
         rows.append({"controller": key[0], "design": key[1], "variant": key[2], "scenario": key[3], "mass_scale": key[4],
-                     "max_abs_dy": float(np.max(np.abs(a[:n, 1] - m[:n, 1])[ok])) if ok.any() else None,
-                     "max_abs_dtheta": float(np.max(np.abs(a[:n, 3] - m[:n, 3])[ok])) if ok.any() else None,
-                     "rms_dtheta": float(np.sqrt(np.mean((a[:n, 3] - m[:n, 3])[ok] ** 2))) if ok.any() else None,
+                     **{k: diff[k] for k in ("max_abs_dy", "max_abs_dtheta", "rms_dtheta")},
                      "same_outcome": pair["analytic"]["metrics"]["diverged"] == pair["mujoco"]["metrics"]["diverged"],
                      "_t": a[:n, 0], "_d": np.abs(a[:n, 3] - m[:n, 3])})
     return rows

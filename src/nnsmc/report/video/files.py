@@ -127,9 +127,8 @@ def write_video(job: Job, out: str | Path, *, workers: int | None = None, backen
                 for frame in frames:
                     writer.add_image(frame)
                     count += 1
-        from ...outputs import publish
-
-        publish(tmp, out)
+        outputs.publish(tmp, out)
+        outputs.note_beside(out)  # a video written into a run directory is that directory's (--overwrite removes it)
     except RuntimeError as exc:  # mediapy / ffmpeg; RenderError is a RuntimeError too
         _unlink(tmp)
         if isinstance(exc, (RenderError, InputError)):
@@ -240,7 +239,9 @@ def write_poster(records: RunRecord | Sequence[RunRecord], out: str | Path, *, c
     image = np.concatenate([head, body])
     buf = io.BytesIO()
     Image.fromarray(image).save(buf, format="PNG")
-    return outputs.write_atomic(out, buf.getvalue())
+    path = outputs.write_atomic(out, buf.getvalue())
+    outputs.note_beside(path)
+    return path
 
 
 def render_run(source: str | Path | RunRecord, out: str | Path, settings: VideoSettings | None = None) -> dict[str, Any]:
