@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The test suite: set up the environment if needed, then run pytest (slow tests included).
+# The test suite: set up the environment if needed, then run pytest (slow tests included) on every core.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 # The HTML report's browser test (tests/test_html_report.py) opens the page in Debian's chromium.
@@ -14,4 +14,6 @@ if ! command -v chromium >/dev/null 2>&1; then
   fi
 fi
 cd "$ROOT"
-exec python -m pytest "$@"
+# One worker per core (NNSMC_TEST_WORKERS overrides; 0 runs in this process); each test file stays on one
+# worker (--dist loadfile), so a module's fixtures are built once.
+exec python -m pytest -n "${NNSMC_TEST_WORKERS:-auto}" --dist loadfile "$@"

@@ -635,6 +635,15 @@ def test_resume_drops_every_part_that_is_not_what_it_claims(run_cli, tmp_path):
     assert table(out).equals(ref)
 
 
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie (an orphan that exited but was not reaped yet)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 @pytest.mark.slow
 def test_killed_three_times_with_a_foreign_and_a_corrupt_part_resumes_to_the_whole_table(run_cli, tmp_path):
     text = SPEC_TOML.replace("n = 12", "n = 96").replace('["smc-sat", "nnsmc"]', '["iansmc"]') \
@@ -645,6 +654,7 @@ def test_killed_three_times_with_a_foreign_and_a_corrupt_part_resumes_to_the_who
            "--out", str(out)]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
     rng = np.random.default_rng(16)
+    children: list[str] = []
     for _ in range(3):  # kill -9 of the main process only, at a random moment after some parts
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         have = len(list((out / "parts").glob("*.parquet"))) if (out / "parts").is_dir() else 0
@@ -654,12 +664,13 @@ def test_killed_three_times_with_a_foreign_and_a_corrupt_part_resumes_to_the_who
             assert time.monotonic() < deadline
             time.sleep(0.02)
         time.sleep(float(rng.uniform(0.0, 0.2)))
+        # this sweep's own workers and resource tracker (not other processes' on the machine)
+        children += subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
         proc.kill()
         proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+    assert proc.returncode == -signal.SIGKILL and children
     time.sleep(1.5)  # the orphaned workers notice their parent is gone (every 0.5 s) and exit
-    orphans = subprocess.run(["pgrep", "-f", f"multiprocessing.*spawn"], capture_output=True, text=True).stdout.split()
-    assert not [p for p in orphans if int(p) != os.getpid()], "the killed sweep's workers live on"
+    assert not [p for p in children if _alive(int(p))], "the killed sweep's workers live on"
     other_out = tmp_path / "other"
     (tmp_path / "o").mkdir()
     other = spec_file(tmp_path / "o", text.replace("seed = 7", "seed = 9"))
