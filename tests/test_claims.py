@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
+import pytest
+
 from nnsmc.metrics import METRIC_KEYS
 from nnsmc.report.claims import judge
 
@@ -26,8 +29,10 @@ def _records():
                             "unmatched": 0.015}[scen]
                     chat = 1e5 if c == "smc" else 10.0
                     iae = {"iansmc": 1.0, "nnsmc": 2.0}.get(c, 3.0)
+                    post_mean = {"iansmc": 0.01, "nnsmc": 0.02}.get(c, 0.03) * (1.0 + 0.1 * (ms - 1.0))
                     r = {"controller": c, "plant": plant, "scenario": scen, "mass_scale": ms, "design": "default",
-                         "variant": "default", "metrics": _metrics(late, min(late, 0.01), iae, chat)}
+                         "variant": "default", "metrics": _metrics(late, min(late, 0.01), iae, chat),
+                         "authority": 2.0, "post": {"t_reach": 1.5, "y_err_post_max": late, "y_err_post_mean": post_mean}}
                     if c == "nnsmc":
                         r["ueq_nn_rel_err"], r["ueq_nominal_rel_err"] = 0.05, 1.0
                     recs.append(r)
@@ -66,8 +71,9 @@ def test_claim_3_with_a_large_offset_and_with_divergence():
     recs = _records()
     for r in recs:
         if r["controller"] == "iansmc" and r["scenario"] == "unmatched":
-            r["metrics"]["y_err_final"] = 0.04
-    assert _verdicts(recs)[3] == "partly"
+            r["metrics"]["y_err_late_max"] = 0.04  # converged (<= 0.05 m), but not rejected, and worse than the rest
+    claim = {c.id: c for c in judge(recs)}[3]
+    assert claim.verdict == "partly" and claim.holding == ["IANSMC converges"]
     for r in recs:
         if r["controller"] == "iansmc" and r["scenario"] == "unmatched":
             r["metrics"]["diverged"] = True
@@ -87,7 +93,50 @@ def test_claims_5_and_6_follow_the_numbers():
     for r in recs:
         if r["controller"] == "nnsmc":
             r["ueq_nn_rel_err"] = 0.6
-        if r["controller"] == "iansmc":
-            r["metrics"]["iae_y"] = 10.0
+        if r["controller"] == "iansmc" and "post" in r:
+            r["post"]["y_err_post_mean"] = 0.5  # after reaching, IANSMC is the worst
     v = _verdicts(recs)
     assert v[5] == "does not hold" and v[6] == "does not hold"
+
+
+def test_claim_6_is_judged_after_reaching_not_on_the_whole_run():
+    recs = copy.deepcopy(_records())
+    for r in recs:
+        if r["controller"] == "iansmc":
+            r["metrics"]["iae_y"] = 10.0  # slow reaching (IAE over 0-20 s) ...
+    assert _verdicts(recs)[6] == "holds"  # ... is not what claim 6 is about
+
+
+def test_a_difference_within_the_resolution_is_a_tie():
+    recs = copy.deepcopy(_records())
+    rng = np.random.default_rng(0)
+    noise = {}
+    for r in recs:  # the same spread for everybody, case by case; IANSMC 1 % better on average
+        key = (r["scenario"], r["mass_scale"])
+        noise.setdefault(key, rng.normal(0.0, 0.005))
+        if r["controller"] in ("smc", "smc-sat", "nnsmc", "iansmc") and r["variant"] == "default":
+            base = 0.0297 if r["controller"] == "iansmc" else 0.03
+            r["post"]["y_err_post_mean"] = base + noise[key] * (1.0 if r["controller"] == "iansmc" else -1.0)
+    claim = {c.id: c for c in judge(recs)}[6]
+    assert claim.verdict == "does not hold" and set(claim.numbers["ties"]) == {"smc", "smc-sat", "nnsmc"}
+    assert claim.margin["absolute"] < 0  # the gap is inside the resolution: on the tie side
+
+
+def test_unequal_reaching_authority_is_not_judged():
+    # the protocol broken on purpose: IANSMC with half of SMC's reaching gain
+    recs = copy.deepcopy(_records())
+    for r in recs:
+        if r["controller"] == "iansmc":
+            r["authority"] = 1.0
+    claims = {c.id: c for c in judge(recs)}
+    for i in (2, 3, 5, 6):
+        assert claims[i].verdict.startswith("not judged: unequal reaching authority"), claims[i].verdict
+    assert claims[1].verdict == "holds" and not claims[2].numbers["protocol"]["equal"]
+
+
+def test_margins_are_signed_towards_the_verdict():
+    claims = {c.id: c for c in judge(_records())}
+    m = claims[1].margin
+    assert m["threshold"] == 0.05 and m["absolute"] == pytest.approx(0.05 - m["value"]) and m["absolute"] > 0
+    for c in claims.values():
+        assert c.margin and c.margin["relative"] is None or c.margin["relative"] > 0  # every claim holds here

@@ -7,6 +7,7 @@ declared here, once, and printed in the report beside each verdict.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
@@ -23,7 +24,14 @@ SMOOTH_FACTOR = 3.0
 COINCIDE_REL = 0.10
 ROUGHLY_REL = 0.30
 
-VERDICTS = ("holds", "partly", "does not hold")
+# Reaching authorities (docs/fairness.md §1) equal within this relative difference: one protocol.
+AUTHORITY_REL = 1e-6
+# A difference between two controllers smaller than RESOLUTION_K standard errors of their paired
+# differences over the cases (masses x scenarios, one plant: the two plants agree to 1e-12) is a tie.
+RESOLUTION_K = 2.0
+FAIR_DESIGN = {"iansmc": "tuned", "nnsmc": "tuned"}  # the rest: default (docs/fairness.md)
+
+VERDICTS = ("holds", "partly", "does not hold", "not judged")
 
 
 @dataclass
@@ -33,9 +41,82 @@ class Claim:
     verdict: str
     rule: str
     numbers: dict[str, Any] = field(default_factory=dict)
+    # sub-part -> held?; "partly" names those that hold
+    parts: dict[str, bool] = field(default_factory=dict)
+    # how far the deciding number is from flipping the verdict (margin())
+    margin: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def holding(self) -> list[str]:
+        return [k for k, v in self.parts.items() if v]
 
     def as_json(self) -> dict[str, Any]:
-        return {"id": self.id, "claim": self.text, "verdict": self.verdict, "rule": self.rule, "numbers": self.numbers}
+        return {"id": self.id, "claim": self.text, "verdict": self.verdict, "rule": self.rule, "numbers": self.numbers,
+                "parts": self.parts, "holding": self.holding, "margin": self.margin}
+
+
+def margin(name: str, value: float | None, threshold: float, holds_below: bool = True) -> dict[str, Any]:
+    """How far ``value`` is from ``threshold``, signed so that a positive margin is on the side that
+    holds (``value < threshold`` when ``holds_below``), absolute and relative to the threshold."""
+    if value is None or not math.isfinite(value):
+        return {"number": name, "value": value, "threshold": threshold, "absolute": None, "relative": None}
+    d = (threshold - value) if holds_below else (value - threshold)
+    return {"number": name, "value": value, "threshold": threshold, "absolute": d,
+            "relative": d / abs(threshold) if threshold else None}
+
+
+def margin_text(m: dict) -> str:
+    """A claim's margin in words: its deciding number, the threshold and the distance (:func:`margin`)."""
+    if not m:
+        return "n/a"
+    if m.get("absolute") is None:
+        return f"{m['number']}: n/a"
+    rel = "" if m.get("relative") is None else f", {m['relative']:+.0%}"
+    return f"{m['number']}: {m['value']:.4g} against {m['threshold']:.4g} (margin {m['absolute']:+.3g}{rel})"
+
+
+def _closest(*margins: dict[str, Any]) -> dict[str, Any]:
+    """The sub-part's margin nearest to flipping (smallest |relative|), the claim's margin."""
+    known = [m for m in margins if m.get("relative") is not None]
+    return min(known, key=lambda m: abs(m["relative"])) if known else (margins[0] if margins else {})
+
+
+def fair_records(records: list[dict]) -> tuple[list[dict], bool]:
+    """The runs the claims are judged on: each controller in its fair design (``FAIR_DESIGN``, else
+    ``default``), the default switching and adaptation; and whether every fair design was there."""
+    designs = {r["controller"]: r.get("design") for r in records}
+    have = all(any(r["controller"] == c and r.get("design") == d for r in records)
+               for c, d in FAIR_DESIGN.items() if c in designs)
+    chosen = {c: (FAIR_DESIGN.get(c, "default") if have else "default") for c in designs}
+    return [r for r in records if r.get("variant", "default") == "default" and r.get("design") == chosen[r["controller"]]], have
+
+
+def protocol(records: list[dict], controllers: Iterable[str] = ("smc", "smc-sat", "iansmc", "nnsmc")) -> dict[str, Any]:
+    """Equal reaching authority (docs/fairness.md §1) across ``controllers`` in ``records``."""
+    auth = {}
+    for c in controllers:  # those that ran; one value each, or the list of the different ones
+        vals = {r.get("authority") for r in records if r["controller"] == c}
+        if vals:
+            auth[c] = vals.pop() if len(vals) == 1 else sorted(v for v in vals if v is not None)
+    known = [v for v in auth.values() if isinstance(v, float)]
+    equal = bool(known) and len(known) == len(auth) and max(known) - min(known) <= AUTHORITY_REL * max(known)
+    return {"authority": auth, "equal": equal}
+
+
+def resolution(records: list[dict], a: str, b: str, number: Any) -> float | None:
+    """``RESOLUTION_K`` standard errors of the paired difference ``number(a) - number(b)`` over the
+    cases both controllers ran (one plant): below it, the two are tied."""
+    def cases(c: str) -> dict[tuple, float]:
+        return {(r["scenario"], r["mass_scale"]): number(r) for r in records if r["controller"] == c
+                and r["plant"] == "analytic" and number(r) is not None}
+
+    ca, cb = cases(a), cases(b)
+    d = [ca[k] - cb[k] for k in ca if k in cb]
+    if len(d) < 2:
+        return None
+    mean = sum(d) / len(d)
+    sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1))
+    return RESOLUTION_K * sd / math.sqrt(len(d))
 
 
 def _select(records: Iterable[dict], **where: Any) -> list[dict]:
@@ -52,126 +133,189 @@ def _mean(values: list[float]) -> float | None:
     return sum(values) / len(values) if values else None
 
 
-def _verdict(parts: list[bool]) -> str:
+def _verdict(parts: list[bool] | dict[str, bool]) -> str:
+    parts = list(parts.values()) if isinstance(parts, dict) else parts
     if parts and all(parts):
         return "holds"
     return "partly" if any(parts) else "does not hold"
 
 
 def judge(records: list[dict]) -> list[Claim]:
-    """Verdicts of the six claims from the reproduction's run records.
+    """Verdicts of the six claims from the reproduction's run records, under the fair protocol.
 
     A record has ``controller``, ``plant``, ``scenario``, ``mass_scale``, ``design``,
-    ``variant`` ("default" or "printed-switching"), ``metrics`` (metrics.json keys)
-    and, for nnsmc, ``ueq_nn_rel_err``.
+    ``variant`` ("default" or "printed-switching"), ``metrics`` (metrics.json keys),
+    ``authority`` (:func:`nnsmc.report.runs.reaching_authority`), ``post``
+    (:func:`nnsmc.report.runs.post_reaching`) and, for nnsmc, ``ueq_nn_rel_err``.
+    The claims are judged on :func:`fair_records`; the claims that compare controllers
+    (2, 3, 5, 6) are "not judged" when their reaching authorities differ (:func:`protocol`).
     """
-    default = [r for r in records if r.get("design") == "default" and r.get("variant", "default") == "default"]
+    fair, complete = fair_records(records)
+    claims = _judge(fair, records, complete, enforce=True)
+    if complete:  # the same rules on the default designs (IANSMC's halved eta): how much the verdicts owe the design
+        default = [r for r in records if r.get("variant", "default") == "default" and r.get("design") == "default"]
+        for c, d in zip(claims, _judge(default, records, False, enforce=False)):
+            c.numbers["verdict_on_default_designs"] = d.verdict
+    return claims
+
+
+def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool) -> list[Claim]:
+    proto = protocol(fair)
+    proto["fair_designs"] = complete
+    unequal = enforce and not proto["equal"]
+    why = f"not judged: unequal reaching authority {proto['authority']} (docs/fairness.md)"
     claims: list[Claim] = []
+    ctrls = ("smc", "smc-sat", "iansmc", "nnsmc")
+
+    def post(r: dict, key: str) -> float | None:
+        return (r.get("post") or {}).get(key)
 
     # 1. Convergence without perturbation.
-    runs = [r for r in _select(default, scenario="none") if r["controller"] in ("smc", "smc-sat", "iansmc", "nnsmc")]
-    per = {c: [_converged(r) for r in runs if r["controller"] == c] for c in ("smc", "smc-sat", "iansmc", "nnsmc")}
+    runs = [r for r in _select(fair, scenario="none") if r["controller"] in ctrls]
+    per = {c: [_converged(r) for r in runs if r["controller"] == c] for c in ctrls}
     ok = {c: (all(v) if v else False) for c, v in per.items()}
+    worst = {c: max((r["metrics"]["y_err_late_max"] or float("inf")) for r in runs if r["controller"] == c)
+             for c in per if per[c]}
+    parts = {"SMC converges": ok["smc"] or ok["smc-sat"], "IANSMC converges": ok["iansmc"], "NNSMC converges": ok["nnsmc"]}
     claims.append(Claim(
-        1, "All three controllers converge without perturbation (20 % mass error).",
-        _verdict([ok["smc"] or ok["smc-sat"], ok["iansmc"], ok["nnsmc"]]),
+        1, "All three controllers converge without perturbation (20 % mass error).", _verdict(parts),
         f"converged = not diverged and |y - yd| <= {CONVERGED_Y} m over the second half, in every run "
         "(mass x0.8 and x1.2, both plants)",
-        {"converged_runs": {c: f"{sum(v)}/{len(v)}" for c, v in per.items()},
-         "worst_late_error_m": {c: max((r["metrics"]["y_err_late_max"] or float("inf")) for r in runs if r["controller"] == c)
-                                for c in per if per[c]}},
+        {"converged_runs": {c: f"{sum(v)}/{len(v)}" for c, v in per.items()}, "worst_late_error_m": worst},
+        parts, _closest(*(margin(f"worst late |y - yd| of {c} [m]", worst.get(c), CONVERGED_Y) for c in ctrls)),
     ))
 
     # 2. Matched disturbances: SMC degrades, the NN controllers stay robust, IANSMC slightly better.
     def late(c: str, scen: str) -> float | None:
-        rs = [r for r in _select(default, scenario=scen, controller=c)]
+        rs = _select(fair, scenario=scen, controller=c)
         if not rs or any(r["metrics"]["diverged"] for r in rs):
             return float("inf") if rs else None
         return _mean([r["metrics"]["y_err_late_max"] for r in rs])
 
-    m_late = {c: late(c, "matched") for c in ("smc", "smc-sat", "iansmc", "nnsmc")}
-    n_late = {c: late(c, "none") for c in ("smc", "smc-sat", "iansmc", "nnsmc")}
-    matched = {c: [r for r in _select(default, scenario="matched", controller=c)] for c in ("iansmc", "nnsmc")}
-    robust = all(rs and all(_converged(r) for r in rs) for rs in matched.values())
-    nn_best = min(v for v in (m_late["iansmc"], m_late["nnsmc"]) if v is not None) if m_late["iansmc"] is not None else None
-    smc_worst = max(v for v in (m_late["smc"], m_late["smc-sat"]) if v is not None) if m_late["smc"] is not None else None
+    def late_of(r: dict) -> float | None:
+        return None if r["metrics"]["diverged"] else r["metrics"]["y_err_late_max"]
+
+    matched = [r for r in _select(fair, scenario="matched")]
+    m_late = {c: late(c, "matched") for c in ctrls}
+    robust = all(rs and all(_converged(r) for r in rs) for rs in
+                 ([r for r in matched if r["controller"] == c] for c in ("iansmc", "nnsmc")))
+    nn_best = min((v for v in (m_late["iansmc"], m_late["nnsmc"]) if v is not None), default=None)
+    smc_worst = max((v for v in (m_late["smc"], m_late["smc-sat"]) if v is not None), default=None)
     degrades = nn_best is not None and smc_worst is not None and smc_worst >= DEGRADE_FACTOR * nn_best
-    ians_better = m_late["iansmc"] is not None and m_late["nnsmc"] is not None and m_late["iansmc"] < m_late["nnsmc"]
+    res2 = resolution(matched, "iansmc", "nnsmc", late_of)
+    gap2 = None if m_late["iansmc"] is None or m_late["nnsmc"] is None else m_late["nnsmc"] - m_late["iansmc"]
+    ians_better = gap2 is not None and res2 is not None and gap2 > res2
+    # the second half must lie in the sliding phase for the late error to be a post-reaching number
+    reached = [post(r, "t_reach") for r in matched if r["controller"] in ctrls]
+    parts = {"SMC degrades": degrades, "IANSMC and NNSMC stay robust": robust, "IANSMC slightly better": ians_better}
     claims.append(Claim(
         2, "Under matched disturbances SMC degrades while IANSMC and NNSMC stay robust, IANSMC slightly better.",
-        _verdict([degrades, robust, ians_better]),
-        f"mean over mass scales and plants of max |y - yd| in the second half; SMC degrades if its value is >= "
-        f"{DEGRADE_FACTOR} x the best NN controller's; robust = every IANSMC/NNSMC run converged; IANSMC better = lower value",
-        {"late_error_matched_m": m_late, "late_error_none_m": n_late,
-         "smc_degrades": degrades, "nn_robust": robust, "iansmc_better_than_nnsmc": ians_better},
+        why if unequal else _verdict(parts),
+        f"max |y - yd| over the second half (every run is sliding by then: |S| <= phi from t_reach), mean over "
+        f"masses and plants; SMC degrades if its value is >= {DEGRADE_FACTOR} x the best NN controller's; robust = "
+        f"every IANSMC/NNSMC run converged; IANSMC better = lower by more than the resolution ({RESOLUTION_K:g} "
+        "standard errors of the paired differences over the cases)",
+        {"late_error_matched_m": m_late, "resolution_m": res2, "nnsmc_minus_iansmc_m": gap2,
+         "latest_t_reach_s": max((t for t in reached if t is not None), default=None),
+         "all_sliding_by_half_time": all(t is not None and t <= 10.0 for t in reached)},
+        parts, _closest(margin("SMC's late error / best NN's", None if not nn_best or smc_worst is None else smc_worst / nn_best,
+                               DEGRADE_FACTOR, holds_below=False),
+                        margin("NNSMC - IANSMC late error [m]", gap2, res2 or 0.0, holds_below=False)),
     ))
 
     # 3. IANSMC rejects the unmatched perturbation.
-    rs = _select(default, scenario="unmatched", controller="iansmc")
+    unm = _select(fair, scenario="unmatched")
+    rs = [r for r in unm if r["controller"] == "iansmc"]
     conv = bool(rs) and all(_converged(r) for r in rs)
-    rejected = bool(rs) and all((r["metrics"]["y_err_final"] or float("inf")) <= REJECTED_Y for r in rs)
+    ians_late = max((late_of(r) if late_of(r) is not None else float("inf") for r in rs), default=None)
+    rejected = ians_late is not None and ians_late <= REJECTED_Y
+    others = {c: _mean([late_of(r) for r in unm if r["controller"] == c]) for c in ("smc", "smc-sat", "nnsmc")}
+    best_other = min((v for v in others.values() if v is not None), default=None)
+    ians_mean = _mean([late_of(r) for r in rs])
+    res3 = resolution(unm, "iansmc", min(others, key=lambda c: others[c] if others[c] is not None else math.inf), late_of)
+    not_worse = ians_mean is not None and best_other is not None and res3 is not None and ians_mean - best_other <= res3
+    parts = {"IANSMC converges": conv, f"its late error <= {REJECTED_Y} m": rejected,
+             "no worse than the others": not_worse}
     claims.append(Claim(
-        3, "IANSMC also rejects the unmatched perturbation.",
-        "holds" if conv and rejected else "partly" if conv else "does not hold",
-        f"holds: every unmatched IANSMC run converged (|y-yd| <= {CONVERGED_Y} m, second half) and ends within "
-        f"{REJECTED_Y} m; partly: converged with a larger final offset",
-        {"final_error_m": [r["metrics"]["y_err_final"] for r in rs], "late_error_m": [r["metrics"]["y_err_late_max"] for r in rs],
-         "converged": conv},
+        3, "IANSMC also rejects the unmatched perturbation.", why if unequal else _verdict(parts),
+        f"every unmatched IANSMC run converged; its largest max |y - yd| over the second half (sliding) is <= "
+        f"{REJECTED_Y} m; and its mean is not above the best other controller's by more than the resolution",
+        {"late_error_m": [late_of(r) for r in rs], "final_error_m": [r["metrics"]["y_err_final"] for r in rs],
+         "late_error_others_mean_m": others, "resolution_m": res3},
+        parts, _closest(margin("IANSMC's largest late error [m]", ians_late, REJECTED_Y),
+                        margin("IANSMC - best other late error [m]", None if ians_mean is None or best_other is None
+                               else ians_mean - best_other, res3 or 0.0)),
     ))
 
     # 4. No chattering for IANSMC/NNSMC (as printed: sign switching); SMC needs saturation.
     def chat(c: str, variant: str) -> float | None:
-        pool = records if variant == "printed-switching" else default
-        return _mean([r["metrics"]["chattering"] for r in pool if r["controller"] == c and r.get("variant", "default") == variant
-                      and r.get("design") == "default" and r["scenario"] in ("none", "matched") and r["mass_scale"] == 1.2])
+        design = FAIR_DESIGN.get(c, "default") if complete else "default"
+        design = "default" if variant == "printed-switching" else design
+        return _mean([r["metrics"]["chattering"] for r in records if r["controller"] == c and r.get("variant", "default") == variant
+                      and r.get("design") == design and r["scenario"] in ("none", "matched") and r["mass_scale"] == 1.2])
 
     ref = chat("smc-sat", "default")
     values = {"smc (sign)": chat("smc", "default"), "smc-sat": ref,
               "iansmc (sign, as printed)": chat("iansmc", "printed-switching"),
               "nnsmc (sign, as printed)": chat("nnsmc", "printed-switching"),
-              "iansmc (sat, default)": chat("iansmc", "default"), "nnsmc (sat, default)": chat("nnsmc", "default")}
+              "iansmc (sat)": chat("iansmc", "default"), "nnsmc (sat)": chat("nnsmc", "default")}
     ratio = {k: (v / ref if (v is not None and ref) else None) for k, v in values.items()}
     smc_needs_sat = ratio["smc (sign)"] is not None and ratio["smc (sign)"] >= CHATTER_FACTOR
-    nn_smooth = all(ratio[k] is not None and ratio[k] <= SMOOTH_FACTOR for k in ("iansmc (sign, as printed)", "nnsmc (sign, as printed)"))
+    printed = ("iansmc (sign, as printed)", "nnsmc (sign, as printed)")
+    nn_smooth = all(ratio[k] is not None and ratio[k] <= SMOOTH_FACTOR for k in printed)
+    parts = {"SMC with sign(S) chatters": smc_needs_sat, "IANSMC and NNSMC as printed are smooth": nn_smooth}
     claims.append(Claim(
-        4, "IANSMC and NNSMC show no chattering; SMC needs a saturation function.",
-        _verdict([smc_needs_sat, nn_smooth]),
+        4, "IANSMC and NNSMC show no chattering; SMC needs a saturation function.", _verdict(parts),
         f"chattering index = total variation of u per second, mean of scenarios none and matched at mass x1.2; "
         f"chatters if >= {CHATTER_FACTOR} x smc-sat's, smooth if <= {SMOOTH_FACTOR} x; IANSMC and NNSMC judged as printed (sign)",
-        {"chattering_N_per_s": values, "ratio_to_smc_sat": ratio, "smc_needs_saturation": smc_needs_sat,
-         "nn_controllers_smooth_as_printed": nn_smooth},
+        {"chattering_N_per_s": values, "ratio_to_smc_sat": ratio},
+        parts, _closest(margin("smc (sign) / smc-sat", ratio["smc (sign)"], CHATTER_FACTOR, holds_below=False),
+                        *(margin(f"{k} / smc-sat", ratio[k], SMOOTH_FACTOR) for k in printed)),
     ))
 
-    # 5. The NN learns the equivalent control.
-    rs = [r for r in _select(default, controller="nnsmc", scenario="matched") if r.get("ueq_nn_rel_err") is not None]
-    errs = [r["ueq_nn_rel_err"] for r in rs]
-    worst = max(errs) if errs else None
+    # 5. The NN learns the equivalent control, judged in the sliding phase.
+    rs = [r for r in _select(fair, controller="nnsmc", scenario="matched")]
+    errs = [r.get("ueq_nn_rel_err") for r in rs]
+    worst5 = max(errs) if errs and all(e is not None for e in errs) else None
+    verdict5 = "does not hold" if worst5 is None or worst5 > ROUGHLY_REL else "holds" if worst5 <= COINCIDE_REL else "partly"
     claims.append(Claim(
-        5, "The NN learns the equivalent control: ueq and ueqNN almost coincide.",
-        "does not hold" if worst is None or worst > ROUGHLY_REL else "holds" if worst <= COINCIDE_REL else "partly",
-        f"RMS(ueq_nn - ueq_true) / RMS(ueq_true) from t = 1 s, matched scenario, every mass and plant; ueq_true is "
-        f"eq. 8 on the true plant with the disturbances; holds if <= {COINCIDE_REL}, partly if <= {ROUGHLY_REL}",
-        {"relative_rms_error": errs,
-         "relative_rms_vs_nominal_ueq": [r.get("ueq_nominal_rel_err") for r in rs]},
+        5, "The NN learns the equivalent control: ueq and ueqNN almost coincide.", why if unequal else verdict5,
+        f"RMS(ueq_nn - ueq_true) / RMS(ueq_true) over the sliding phase (from t_reach, when |S| <= phi for good), "
+        f"matched scenario, every mass and plant; ueq_true is eq. 8 on the true plant with the disturbances; "
+        f"holds if <= {COINCIDE_REL}, partly if <= {ROUGHLY_REL}",
+        {"relative_rms_error": errs, "t_reach_s": [post(r, "t_reach") for r in rs],
+         "relative_rms_vs_nominal_ueq": [r.get("ueq_nominal_rel_err") for r in rs],
+         "design": rs[0].get("design") if rs else None},
+        {}, margin("worst relative RMS error", worst5, COINCIDE_REL if verdict5 == "holds" else ROUGHLY_REL),
     ))
 
-    # 6. Overall IANSMC compensates better than NNSMC and SMC.
+    # 6. Overall IANSMC compensates better: mean |y - yd| after reaching, over the perturbed runs.
+    pert = [r for r in fair if r["scenario"] in ("matched", "unmatched") and r["controller"] in ctrls]
+
+    def comp(r: dict) -> float | None:
+        return None if r["metrics"]["diverged"] else post(r, "y_err_post_mean")
+
     def score(c: str) -> float | None:
-        rs = [r for r in default if r["controller"] == c and r["scenario"] in ("matched", "unmatched")]
+        rs = [r for r in pert if r["controller"] == c]
         if not rs:
             return None
-        if any(r["metrics"]["diverged"] for r in rs):
-            return float("inf")
-        return _mean([r["metrics"]["iae_y"] for r in rs])
+        return float("inf") if any(comp(r) is None for r in rs) else _mean([comp(r) for r in rs])
 
-    scores = {c: score(c) for c in ("smc", "smc-sat", "iansmc", "nnsmc")}
-    others = [v for c, v in scores.items() if c != "iansmc" and v is not None]
-    beats = [scores["iansmc"] is not None and scores["iansmc"] < v for v in others]
+    scores = {c: score(c) for c in ctrls}
+    res6 = {c: resolution(pert, "iansmc", c, comp) for c in ctrls if c != "iansmc"}
+    gaps = {c: (None if scores[c] is None or scores["iansmc"] is None else scores[c] - scores["iansmc"]) for c in res6}
+    beats = {c: gaps[c] is not None and res6[c] is not None and gaps[c] > res6[c] for c in res6}
+    ties = [c for c in res6 if gaps[c] is not None and res6[c] is not None and abs(gaps[c]) <= res6[c]]
+    parts = {f"IANSMC better than {c}": beats[c] for c in beats}
     claims.append(Claim(
         6, "Overall, IANSMC compensates the uncertainties better than NNSMC and SMC.",
-        "holds" if beats and all(beats) else "partly" if any(beats) else "does not hold",
-        "mean IAE of y over the perturbed runs (matched and unmatched, both masses, both plants); holds if IANSMC's is "
-        "lowest, partly if it beats some",
-        {"mean_iae_y_m_s": scores},
+        why if unequal else _verdict(parts),
+        "mean |y - yd| after reaching (from t_reach to the end of each run), mean over the perturbed runs (matched "
+        "and unmatched, both masses, both plants); IANSMC better than another controller if lower by more than the "
+        "resolution (a smaller difference is a tie)",
+        {"mean_post_reaching_error_m": scores, "resolution_m": res6, "others_minus_iansmc_m": gaps, "ties": ties},
+        parts, _closest(*(margin(f"{c} - IANSMC [m]", gaps[c], res6[c] or 0.0, holds_below=False) for c in res6)),
     ))
+    for c in claims:
+        c.numbers["protocol"] = proto
     return claims

@@ -52,10 +52,14 @@ def _e(text: Any) -> str:
 
 
 def _claims(claims: Sequence[dict[str, Any]]) -> list[str]:
-    rows = ["<table class=\"claims\">", "<tr><th>#</th><th>claim</th><th>verdict</th><th>how it was judged</th></tr>"]
+    from .claims import margin_text
+
+    rows = ["<table class=\"claims\">",
+            "<tr><th>#</th><th>claim</th><th>verdict</th><th>margin to flipping</th><th>how it was judged</th></tr>"]
     for c in claims:
-        rows.append(f"<tr><td>{_e(c['id'])}</td><td>{_e(c['claim'])}</td><td class=\"verdict\">{_e(c['verdict'])}</td>"
-                    f"<td>{_e(c['rule'])}</td></tr>")
+        held = f" ({', '.join(c.get('holding') or [])})" if c["verdict"] == "partly" and c.get("holding") else ""
+        rows.append(f"<tr><td>{_e(c['id'])}</td><td>{_e(c['claim'])}</td><td class=\"verdict\">{_e(c['verdict'] + held)}</td>"
+                    f"<td>{_e(margin_text(c.get('margin') or {}))}</td><td>{_e(c['rule'])}</td></tr>")
     rows.append("</table>")
     return rows
 

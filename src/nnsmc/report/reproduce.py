@@ -253,9 +253,15 @@ def parameter_table(records: list[dict]) -> str:
 
 
 def claims_table(claims: list) -> list[str]:
-    """The claims with their verdicts and rules, as the lines of a GFM table."""
-    return md.table(("#", "claim", "verdict", "how it was judged"),
-                    ([c.id, c.text, f"**{c.verdict}**", c.rule] for c in claims))
+    """The claims with their verdicts, the sub-parts that hold, margins and rules, as the lines of a GFM table."""
+    def verdict(c) -> str:
+        held = f" ({', '.join(c.holding)})" if c.verdict == "partly" and c.holding else ""
+        other = c.numbers.get("verdict_on_default_designs")
+        alt = f"; on the default designs: {other}" if other is not None and other != c.verdict else ""
+        return f"**{c.verdict}**{held}{alt}"
+
+    return md.table(("#", "claim", "verdict (sub-parts that hold)", "margin to flipping", "how it was judged"),
+                    ([c.id, c.text, verdict(c), claims_mod.margin_text(c.margin), c.rule] for c in claims))
 
 
 def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[str, str]], diffs: list[dict],

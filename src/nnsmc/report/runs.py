@@ -16,6 +16,7 @@ from ..surface import Surface
 PAPER_CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc")
 BASELINES = ("lqr", "stsmc")
 ALL_CONTROLLERS = PAPER_CONTROLLERS + BASELINES
+FAIR_TUNED = ("iansmc", "nnsmc")  # run again with their `tuned` design: the set the claims are judged on
 SCENARIOS = ("none", "matched", "unmatched")
 MASS_SCALES = (0.8, 1.2)
 PLANTS = ("analytic", "mujoco")
@@ -41,6 +42,8 @@ class RunSpec:
 def run_matrix() -> list[RunSpec]:
     """Every run of the reproduction."""
     specs = [RunSpec(c, p, s, ms) for c in ALL_CONTROLLERS for s in SCENARIOS for ms in MASS_SCALES for p in PLANTS]
+    # The fair comparison (docs/fairness.md): the NN controllers with SMC's reaching authority and their tuned networks.
+    specs += [RunSpec(c, p, s, ms, design="tuned") for c in FAIR_TUNED for s in SCENARIOS for ms in MASS_SCALES for p in PLANTS]
     # The paper's printed surface (alpha1 = 2/L², alpha2 = 1), forced past the admissibility check.
     specs += [RunSpec(c, p, "none", 1.2, design="paper") for c in PAPER_CONTROLLERS for p in PLANTS]
     # The printed switching function sign(S) for the NN controllers (claim 4).
@@ -88,6 +91,37 @@ def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> 
     return out
 
 
+def reaching_authority(cfg) -> float | None:
+    """The switching authority on dS/dt at upright [units of S per s]: ``eta`` of the SMC family and
+    IANSMC; ``K |g_S(0)|`` of NNSMC, whose switching term is in newtons (docs/fairness.md §1)."""
+    g = cfg.controller_params()
+    if "eta" in g:
+        return float(g["eta"])
+    surf = Surface.from_params(g)
+    if "K" in g and surf is not None:
+        _, _, gain = surf.equivalent(cfg.nominal_params(), (0.0, 0.0, 0.0, 0.0), 0.0)
+        return float(g["K"]) * abs(gain)
+    return None
+
+
+def post_reaching(t: np.ndarray, y_err: np.ndarray, s: np.ndarray | None, phi: float | None) -> dict[str, Any]:
+    """The sliding phase of one run and what follows it (issue 13's post-reaching window).
+
+    ``t_reach``: the first time from which ``|S| <= phi`` (the boundary layer) holds to the
+    end of the run, or ``None`` when it never does (no S, a diverged or still-reaching run).
+    Over ``[t_reach, T]``: the largest and the mean ``|y - yd|`` [m] and the final one.
+    """
+    none = {"t_reach": None, "y_err_post_max": None, "y_err_post_mean": None}
+    if s is None or phi is None or not len(t) or not np.all(np.isfinite(s)):
+        return none
+    outside = np.flatnonzero(np.abs(s) > phi)
+    k = 0 if not len(outside) else int(outside[-1]) + 1
+    if k >= len(t) - 1:  # it entered at the last row, or never
+        return none
+    e = np.abs(y_err[k:])
+    return {"t_reach": float(t[k]), "y_err_post_max": float(np.max(e)), "y_err_post_mean": float(np.mean(e))}
+
+
 def _rel_rms(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float | None:
     ok = mask & np.isfinite(a) & np.isfinite(b)
     if not ok.any():
@@ -106,9 +140,15 @@ def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0, s
     record: dict[str, Any] = {**asdict(spec), "run_id": spec.run_id, "metrics": result.metrics}
     record["sets"] = dict(spec.sets)
     record["params"] = {k: v.as_json() for k, v in cfg.gains.items()}
+    record["authority"] = reaching_authority(cfg)
+    s_col = result.column("S") if "S" in result.columns else None
+    phi = cfg.controller_params().get("phi")
+    record["post"] = post_reaching(result.t, result.data[:, 1] - cfg.run["yd"].value, s_col,
+                                   None if result.diverged or phi is None else float(phi))
     if "ueq_nn" in result.columns:
         ueq_true = true_equivalent_control(cfg, result.data, result.columns)
-        mask = result.t >= 1.0
+        t_reach = record["post"]["t_reach"]
+        mask = result.t >= (t_reach if t_reach is not None else math.inf)  # the sliding phase only
         record["ueq_nn_rel_err"] = _rel_rms(result.column("ueq_nn"), ueq_true, mask)
         record["ueq_nominal_rel_err"] = _rel_rms(result.column("ueq"), ueq_true, mask)
         extra = {"ueq_true": ueq_true}
