@@ -45,7 +45,7 @@ def main() -> None:
         MARK[0], "## Reproduction (`benchmarks/bench_reproduce.py`)", "",
         f"{time.strftime('%Y-%m-%d')}, {cpu}, {os.cpu_count()} cores, 1-minute load {load0:.2f} before, {load1:.2f} after.", "",
         "| command | wall [s] | goal |", "|---|---:|---|",
-        f"| `nnsmc reproduce --no-video --no-robustness` (the 126 runs, figures, claims, report) | {bare:.1f} | |",
+        f"| `nnsmc reproduce --no-video --no-robustness` (the 150 runs, figures, claims, report) | {bare:.1f} | |",
         f"| `nnsmc reproduce` (plus Monte Carlo, swing-up, friction sections and all videos) | {full:.1f} | <= 75 s (issue 12): {'met' if full <= 75 else 'NOT met'} |",
         f"| ratio full / bare | {full / bare:.2f} | |", MARK[1]])
     print(text)
