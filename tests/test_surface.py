@@ -128,3 +128,30 @@ def test_run_refuses_the_printed_design_and_forced_it_falls(tmp_path, capsys):
     assert status == 1  # the run diverged
     m = json.loads((tmp_path / "b" / "metrics.json").read_text())
     assert m["diverged"] is True and 0.1 < m["t_fail"] < 1.5
+
+
+def test_structural_offset_is_the_rest_point_of_the_disturbed_zero_dynamics():
+    # docs/design.md §3: on S = 0 at rest, theta = -w/g and e1 = (a2 c2)/(a1 c1) w/g, w = a_y + L_eq a_theta,
+    # whatever the controller; checked against closed-loop runs with a constant disturbance
+    import nnsmc
+    from nnsmc.model import CartPoleParams
+    from nnsmc.surface import Surface, structural_offset
+
+    for controller in ("smc", "smc-sat"):
+        cfg = nnsmc.resolve(controller=controller, sets={"d1": "0.2"}, run_values={"mass_scale": "1.2"})
+        res = nnsmc.run(cfg)
+        surf = Surface.from_params(cfg.controller_params())
+        predicted = structural_offset(surf, cfg.true_params(), (0.2, 0.0))
+        e1, s_end = res.data[-1, 1] - 2.0, res.column("S")[-1]
+        assert res.data[-1, 3] == pytest.approx(-0.2 / 9.81, rel=1e-3)  # theta = -w/g
+        # sign(S) holds S near 0: the offset is the prediction; sat(S/phi) leaves a residual S in its layer,
+        # which moves e1 by S / (alpha1 c1)
+        if controller == "smc":  # S chatters about 0 (a sample of it is noise): the offset itself
+            assert e1 == pytest.approx(predicted, rel=1e-2)
+        else:
+            assert e1 - s_end / (surf.alpha1 * surf.c1) == pytest.approx(predicted, rel=1e-3)
+            assert abs(e1 - predicted) > 1e-3  # ... which is not small: the prediction is for S = 0
+    q = CartPoleParams(J=0.01, l=0.2)  # a distributed pole: L_eq, not L
+    surf = Surface(2.0, 4.0, -1.0, -0.45)
+    assert structural_offset(surf, q, (0.0, 1.0)) == pytest.approx(0.9 * q.equivalent_length / q.g)
+    assert q.equivalent_length == pytest.approx((0.01 + q.m * 0.04) / (q.m * 0.2))

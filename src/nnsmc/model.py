@@ -97,6 +97,11 @@ class CartPoleParams:
         """Pendulum inertia about the hinge, ``J + m l²`` [kg m²]."""
         return self.J + self.m * self.lc**2
 
+    @property
+    def equivalent_length(self) -> float:
+        """``L_eq = (J + m l²) / (m l)`` [m]: the point-mass pendulum with the same zero dynamics (L for the paper's)."""
+        return self.hinge_inertia / (self.m * self.lc)
+
     def scaled(self, mass_scale: float) -> "CartPoleParams":
         """The same cart-pendulum with ``M`` and ``m`` (and ``J``) multiplied by ``mass_scale``."""
         _check_positive("mass_scale", mass_scale)

@@ -150,3 +150,17 @@ def admissibility(surface: Surface, p: CartPoleParams, margin: float = 0.0) -> d
         "gain_at_upright": float(gain0),
         "reason": reason,
     }
+
+
+def structural_offset(surface: Surface, p: CartPoleParams, accel: tuple[float, float]) -> float:
+    """The position error ``e1 = y - yd`` that the disturbance accelerations ``accel = (a_y, a_theta)``
+    leave on ``S = 0`` at rest, whatever the controller (docs/design.md §3).
+
+    The pendulum's own row of eq. 1, linearised at upright, is ``ÿ + L_eq θ̈ = g θ + w`` with
+    ``w = a_y + L_eq a_theta``: the input does not enter it.  At rest it gives ``θ = -w/g``, and
+    ``S = α1 c1 e1 + α2 c2 θ = 0`` then gives ``e1 = (α2 c2) / (α1 c1) · w / g``.  Quasi-static:
+    exact for a constant ``w``, and close for the paper's slow ``d2`` (period 24 s).
+    """
+    w = accel[0] + p.equivalent_length * accel[1]
+    return (surface.alpha2 * surface.c2) / (surface.alpha1 * surface.c1) * w / p.g
+

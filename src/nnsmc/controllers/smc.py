@@ -27,7 +27,7 @@ KAPPA = 1.5  # r = alpha2/alpha1 = KAPPA · L_eq; singular angle arccos(1/KAPPA)
 
 def equivalent_length(p: CartPoleParams) -> float:
     """``L_eq = (J + m l²) / (m l)``: the point-mass pendulum with the same zero dynamics (L for the paper)."""
-    return p.hinge_inertia / (p.m * p.lc)
+    return p.equivalent_length
 
 
 def natural_rate(p: CartPoleParams) -> float:

@@ -146,7 +146,8 @@ def judge(records: list[dict]) -> list[Claim]:
     A record has ``controller``, ``plant``, ``scenario``, ``mass_scale``, ``design``,
     ``variant`` ("default" or "printed-switching"), ``metrics`` (metrics.json keys),
     ``authority`` (:func:`nnsmc.report.runs.reaching_authority`), ``post``
-    (:func:`nnsmc.report.runs.post_reaching`) and, for nnsmc, ``ueq_nn_rel_err``.
+    (:func:`nnsmc.report.runs.post_reaching`), ``structural_offset``
+    (:func:`nnsmc.report.runs.predicted_offset`) and, for nnsmc, ``ueq_nn_rel_err``.
     The claims are judged on :func:`fair_records`; the claims that compare controllers
     (2, 3, 5, 6) are "not judged" when their reaching authorities differ (:func:`protocol`).
     """
@@ -169,6 +170,10 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
 
     def post(r: dict, key: str) -> float | None:
         return (r.get("post") or {}).get(key)
+
+    def structural(scen: str) -> dict | None:
+        """The offset docs/design.md §3 predicts for any controller on this surface (runs.predicted_offset)."""
+        return next((r["structural_offset"] for r in fair if r["scenario"] == scen and r.get("structural_offset")), None)
 
     # 1. Convergence without perturbation.
     runs = [r for r in _select(fair, scenario="none") if r["controller"] in ctrls]
@@ -215,7 +220,8 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
         f"masses and plants; SMC degrades if its value is >= {DEGRADE_FACTOR} x the best NN controller's; robust = "
         f"every IANSMC/NNSMC run converged; IANSMC better = lower by more than the resolution ({RESOLUTION_K:g} "
         "standard errors of the paired differences over the cases)",
-        {"late_error_matched_m": m_late, "resolution_m": res2, "nnsmc_minus_iansmc_m": gap2,
+        {"late_error_matched_m": m_late, "structural_offset_matched_m": structural("matched"),
+         "resolution_m": res2, "nnsmc_minus_iansmc_m": gap2,
          "latest_t_reach_s": max((t for t in reached if t is not None), default=None),
          "all_sliding_by_half_time": all(t is not None and t <= 10.0 for t in reached)},
         parts, _closest(margin("SMC's late error / best NN's", None if not nn_best or smc_worst is None else smc_worst / nn_best,
@@ -241,7 +247,8 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
         f"every unmatched IANSMC run converged; its largest max |y - yd| over the second half (sliding) is <= "
         f"{REJECTED_Y} m; and its mean is not above the best other controller's by more than the resolution",
         {"late_error_m": [late_of(r) for r in rs], "final_error_m": [r["metrics"]["y_err_final"] for r in rs],
-         "late_error_others_mean_m": others, "resolution_m": res3},
+         "late_error_others_mean_m": others, "structural_offset_unmatched_m": structural("unmatched"),
+         "resolution_m": res3},
         parts, _closest(margin("IANSMC's largest late error [m]", ians_late, REJECTED_Y),
                         margin("IANSMC - best other late error [m]", None if ians_mean is None or best_other is None
                                else ians_mean - best_other, res3 or 0.0)),
@@ -313,7 +320,8 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
         "mean |y - yd| after reaching (from t_reach to the end of each run), mean over the perturbed runs (matched "
         "and unmatched, both masses, both plants); IANSMC better than another controller if lower by more than the "
         "resolution (a smaller difference is a tie)",
-        {"mean_post_reaching_error_m": scores, "resolution_m": res6, "others_minus_iansmc_m": gaps, "ties": ties},
+        {"mean_post_reaching_error_m": scores, "resolution_m": res6, "others_minus_iansmc_m": gaps, "ties": ties,
+         "structural_offset_m": {s: structural(s) for s in ("matched", "unmatched")}},
         parts, _closest(*(margin(f"{c} - IANSMC [m]", gaps[c], res6[c] or 0.0, holds_below=False) for c in res6)),
     ))
     for c in claims:

@@ -104,6 +104,20 @@ def reaching_authority(cfg) -> float | None:
     return None
 
 
+def predicted_offset(cfg, duration: float) -> dict[str, float] | None:
+    """The offset the scenario leaves on S = 0 for any controller (:func:`nnsmc.surface.structural_offset`,
+    at the target, at rest): its value at the end and its largest magnitude over the second half [m]."""
+    surf = Surface.from_params(cfg.controller_params())
+    if surf is None:
+        return None
+    from ..surface import structural_offset
+
+    p, scen, yd = cfg.true_params(), cfg.scenario_obj(), cfg.run["yd"].value
+    times = np.linspace(duration / 2.0, duration, 201)
+    e = np.array([structural_offset(surf, p, scen.accel(float(t), yd, 0.0, 0.0, 0.0)) for t in times])
+    return {"final": float(e[-1]), "late_max_abs": float(np.max(np.abs(e)))}
+
+
 def post_reaching(t: np.ndarray, y_err: np.ndarray, s: np.ndarray | None, phi: float | None) -> dict[str, Any]:
     """The sliding phase of one run and what follows it (issue 13's post-reaching window).
 
@@ -141,6 +155,7 @@ def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0, s
     record["sets"] = dict(spec.sets)
     record["params"] = {k: v.as_json() for k, v in cfg.gains.items()}
     record["authority"] = reaching_authority(cfg)
+    record["structural_offset"] = predicted_offset(cfg, duration)
     s_col = result.column("S") if "S" in result.columns else None
     phi = cfg.controller_params().get("phi")
     record["post"] = post_reaching(result.t, result.data[:, 1] - cfg.run["yd"].value, s_col,
