@@ -158,6 +158,23 @@ def compare_figure(records: list[dict], signal: str, title: str, ylabel: str, of
     return _finish(fig, ax, title, ylabel, xlim, ncol=2)
 
 
+LATE_WINDOW = 10.0  # chosen [s]: the second half of a 20 s run, where the claims' late errors are measured
+
+
+def late_error_figure(records: list[dict], title: str, yd: float, window: float = LATE_WINDOW):
+    """``y - yd`` in millimetres over the last ``window`` seconds of each run: the offsets the claims
+    turn on (15-45 mm), invisible on a plot of the 2 m move (``None`` for no runs)."""
+    if not records:
+        return None
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for r, (color, ls) in zip(records, run_styles(records)):
+        t, y = _get(r, "t"), _get(r, "y")
+        keep = t >= t[-1] - window
+        ax.plot(t[keep], (y[keep] - yd) * 1e3, ls=ls, color=color, lw=1.2,
+                label=f"{r['controller']} (mass x{r['mass_scale']:g})")
+    return _finish(fig, ax, title, "y - yd [mm]", None, ncol=2)
+
+
 def compare(path: Path, records: list[dict], signal: str, title: str, ylabel: str, offset: float = 0.0,
             legend_key=lambda r: f"{r['controller']} (mass x{r['mass_scale']:g})", xlim: float | None = None) -> Path | None:
     """Write :func:`compare_figure` (nothing is written for no runs)."""

@@ -82,6 +82,9 @@ def figure_plan(records: list[dict], yd: float) -> list[tuple[str, str, Callable
         rs = [r for r in ctrl3 if r["scenario"] == scen] + _pick(base, controller="smc", scenario=scen)
         add(f"{fig_y}_position_error_{scen}.png", f"Fig. {int(fig_y[3:])}: position error {what}; solid mass x1.2, dashed x0.8",
             partial(figures.compare_figure, rs, "y", f"Position error y - yd {what} (MuJoCo)", "y - yd [m]", offset=yd), rs)
+        add(f"{fig_y}b_position_error_{scen}_late.png",
+            f"Fig. {int(fig_y[3:])}, last {figures.LATE_WINDOW:g} s in millimetres (default designs): the offsets of claims 2, 3 and 6",
+            partial(figures.late_error_figure, rs, f"Position error {what}, last {figures.LATE_WINDOW:g} s (MuJoCo)", yd), rs)
         add(f"{fig_th}_angle_{scen}.png", f"Fig. {int(fig_th[3:])}: angle {what}",
             partial(figures.compare_figure, rs, "theta", f"Angle theta {what} (MuJoCo)", "theta [rad]"), rs)
     for name, ctrl, scen, cap in (("fig10_force_smc_sat_none.png", "smc-sat", "none", "Fig. 10: force u of SMC with saturation, no perturbation"),
