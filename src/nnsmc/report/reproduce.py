@@ -91,16 +91,19 @@ def figure_plan(records: list[dict], yd: float) -> list[tuple[str, str, Callable
                                   ("fig10b_force_smc_sign_none.png", "smc", "none", "Fig. 10 (sign): force u of SMC with sign(S): chattering"),
                                   ("fig11_force_iansmc_none.png", "iansmc", "none", "Fig. 11: force u of IANSMC, no perturbation"),
                                   ("fig12_force_iansmc_matched.png", "iansmc", "matched", "Fig. 12: force u of IANSMC with perturbations"),
-                                  ("fig13_force_nnsmc_matched.png", "nnsmc", "matched", "Fig. 13: force u of NNSMC with perturbations")):
+                                  # the text has no caption for Fig. 13; §6: "Figures 11, 12 and 13 show ... the
+                                  # control effort for both the IANSMC and the NNSMC", so NNSMC without perturbation
+                                  ("fig13_force_nnsmc_none.png", "nnsmc", "none", "Fig. 13: force u of NNSMC, no perturbation"),
+                                  ("fig14_force_nnsmc_matched.png", "nnsmc", "matched", "Fig. 14: force u of NNSMC with perturbations")):
         rs = _pick(base, controller=ctrl, scenario=scen)
         add(name, cap, partial(figures.compare_figure, rs, "u", cap.split(": ", 1)[1] + " (MuJoCo)", "u [N]"), rs)
     for r in _pick(base, controller="nnsmc", scenario="matched", mass_scale=1.2)[:1]:
-        add("fig14_ueq_vs_nn.png", "Fig. 14: equivalent control (true plant, nominal model) against the NN's output",
+        add("fig14b_ueq_vs_nn.png", "Fig. 14 as §6 reads it (\"a good learning of equivalent control\"): ueq against the NN's output",
             partial(figures.overlay_figure, r, [("ueq_true", "ueq of the true plant (eq. 8 + disturbances)", "k-"),
                                                 ("ueq", "ueq of the nominal model (eq. 8)", "c:"),
                                                 ("ueq_nn", "ueq_NN (network output)", "g--")],
                     "NNSMC, matched, mass x1.2: equivalent control and its NN estimate (MuJoCo)", "force [N]"), [r])
-        add("fig14b_ueq_vs_nn_zoom.png", "Fig. 14, first 3 s (learning transient)",
+        add("fig14c_ueq_vs_nn_zoom.png", "Fig. 14b, first 3 s (learning transient)",
             partial(figures.overlay_figure, r, [("ueq_true", "ueq (true plant)", "k-"), ("ueq_nn", "ueq_NN", "g--")],
                     "Fig. 14 zoom: first 3 s", "force [N]", xlim=3.0), [r])
     for scen in ("none", "matched", "unmatched"):
