@@ -27,7 +27,9 @@ SETS = ["M", "m", "L", "g", "J", "l", "d1", "d2_amp", "d2_omega", "fu1_gain", "e
 
 
 def _no_partial_files(out):
-    return not out.exists() or not any(out.iterdir())
+    """Nothing under ``out``: no file and no directory (an empty directory made before the refusal counts too),
+    except a directory the test made itself, which must stay empty."""
+    return not out.exists() or (out.name.startswith(("plot", "render")) and not any(out.iterdir()))
 
 
 def _check(status, err, out):
@@ -157,5 +159,33 @@ def test_fuzz_plot(run_cli, two_runs, tmp_path, dirs, columns, window, name):
         argv += ["--columns", columns]
     if window is not None:
         argv += [f"--window={window}"]
+    status, _, err = run_cli(*argv)
+    _check(status, err, sub)
+
+
+@settings(max_examples=FUZZ_EXAMPLES // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(opts=st.fixed_dictionaries({}, optional={
+    "--width": st.sampled_from(["64", "16", "0", "-2", "33", "1e9", "abc", "4000"]),
+    "--height": st.sampled_from(["48", "16", "0", "31", "nan"]),
+    "--fps": st.sampled_from(["5", "1", "0", "-1", "nan", "inf", "1e6", "x"]),
+    "--camera": st.sampled_from(["wide", "free", "track", "nope"]),
+    "--start": st.sampled_from(["0", "0.05", "-1", "5", "nan"]),
+    "--end": st.sampled_from(["0.1", "0", "0.05", "1e308", "x"]),
+    "--samples": st.sampled_from(["0", "2", "3", "-1"]),
+}), name=st.sampled_from(["v.mp4", "v.webm", "v.gif", "v.avi", "sub/v.mp4", "v"]),
+   poster=st.sampled_from([None, "p.png", "p.jpg"]))
+def test_fuzz_render(run_cli, two_runs, tmp_path, opts, name, poster):
+    sub = tmp_path / f"render{next(_counter)}"
+    sub.mkdir()
+    argv = ["render", two_runs / "a", "--out", sub / name, "--workers", "1"]
+    for k, v in opts.items():
+        argv += [f"{k}={v}"]
+    if "--width" not in opts:
+        argv += ["--width", "64", "--height", "48"]
+    if "--fps" not in opts:
+        argv += ["--fps", "5"]
+    if poster:
+        argv += ["--poster", sub / poster]
     status, _, err = run_cli(*argv)
     _check(status, err, sub)

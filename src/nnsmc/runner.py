@@ -308,9 +308,10 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
 
 def preflight(cfg: RunConfig, runs: int = 1) -> Controller:
     """Everything ``run(cfg)`` would refuse before simulating, without simulating: the controller
-    (which may refuse its parameters) and the memory its trajectory needs (``runs`` such
-    trajectories held at once)."""
+    (which may refuse its parameters), the plant (an MJCF that MuJoCo cannot compile with these
+    parameters) and the memory its trajectory needs (``runs`` such trajectories held at once)."""
     controller = make_controller(cfg)
+    make_plant(cfg).close()  # a MuJoCo model compiles in milliseconds
     width = len(BASE_COLUMNS) + len(controller.signal_names) + len(fault_columns(cfg.faults_obj()))
     check_trajectory_fits(runs * (cfg.n_steps + 2), width)
     return controller
