@@ -359,3 +359,16 @@ def test_plot_overwrite(iansmc_matched, tmp_path):
     assert png.read_bytes() == b"old"
     assert cli("plot", d / "analytic", "--out", png, "--overwrite")[0] == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_compare_of_a_start_near_overflow_draws_what_it_can(tmp_path):
+    # found by the long fuzz profile: y = 1e308 made matplotlib's tick locator fail ("arange: cannot compute
+    # length") after both runs had been written; values beyond PLOT_LIMIT are now left out of the drawing
+    out = tmp_path / "o"
+    status, _, err = cli("compare", "--x0", "1e308,0,0,0", "--duration", "0.05", "--out", out)
+    assert status == 1 and "internal error" not in err, err  # MuJoCo's run diverges, the analytic one does not
+    assert (out / "compare.png").stat().st_size > 0
+    report = json.loads((out / "compare.json").read_text())
+    assert report["outcome"] == {"analytic": "completed", "mujoco": "diverged"}
+    status, _, err = cli("plot", out / "analytic", out / "mujoco", "--out", tmp_path / "p.png")
+    assert status == 0 and (tmp_path / "p.png").is_file(), err

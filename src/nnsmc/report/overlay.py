@@ -45,6 +45,10 @@ def axis_label(column: str) -> str:
     return f"{column} [{UNITS.get(column, NO_UNIT)}]"
 
 
+# chosen: beyond this a run has diverged numerically, and matplotlib cannot place ticks on such a range
+PLOT_LIMIT = 1e100
+
+
 @dataclass(frozen=True)
 class Series:
     """One recorded run to draw: its columns, rows and label."""
@@ -54,7 +58,10 @@ class Series:
     data: np.ndarray
 
     def column(self, name: str) -> np.ndarray:
-        return self.data[:, self.columns.index(name)]
+        """The column as drawn: values beyond ``PLOT_LIMIT`` are left out (NaN; the files keep them)."""
+        v = self.data[:, self.columns.index(name)]
+        with np.errstate(invalid="ignore"):
+            return np.where(np.abs(v) <= PLOT_LIMIT, v, np.nan) if name != "t" else v
 
 
 def describe(config: dict[str, Any]) -> dict[str, str]:
