@@ -40,6 +40,18 @@ def _check(status, err, out):
         assert err.strip().count("\n") == 0, err  # one line
 
 
+def _run_argv(command, out, opts, sets):
+    """``command --out OUT`` with the drawn run options (a short default duration) and ``--set`` pairs."""
+    argv = [command, "--out", out]
+    for k, v in opts.items():
+        argv += [k, v]
+    if "--duration" not in opts:
+        argv += ["--duration", "0.05"]
+    for k, v in sets:
+        argv += ["--set", f"{k}={v}"]
+    return argv
+
+
 run_args = st.fixed_dictionaries({}, optional={
     "--plant": st.sampled_from(["analytic", "mujoco", "gazebo"]),
     "--controller": st.sampled_from(CONTROLLERS),
@@ -61,14 +73,7 @@ set_args = st.lists(st.tuples(st.sampled_from(SETS), st.sampled_from(NUMBERS)), 
 @given(opts=run_args, sets=set_args)
 def test_fuzz_run(run_cli, tmp_path, opts, sets):
     out = tmp_path / f"out{next(_counter)}"
-    argv = ["run", "--out", out]
-    for k, v in opts.items():
-        argv += [k, v]
-    if "--duration" not in opts:
-        argv += ["--duration", "0.05"]
-    for k, v in sets:
-        argv += ["--set", f"{k}={v}"]
-    status, _, err = run_cli(*argv)
+    status, _, err = run_cli(*_run_argv("run", out, opts, sets))
     _check(status, err, out)
 
 
@@ -123,15 +128,8 @@ def test_fuzz_sweep(run_cli, tmp_path, n, controller, randomize, sets):
 @given(opts=run_args, sets=set_args)
 def test_fuzz_compare(run_cli, tmp_path, opts, sets):
     out = tmp_path / f"cmp{next(_counter)}"
-    argv = ["compare", "--out", out]
-    for k, v in opts.items():
-        if k != "--plant":  # compare runs both plants
-            argv += [k, v]
-    if "--duration" not in opts:
-        argv += ["--duration", "0.05"]
-    for k, v in sets:
-        argv += ["--set", f"{k}={v}"]
-    status, _, err = run_cli(*argv)
+    opts = {k: v for k, v in opts.items() if k != "--plant"}  # compare runs both plants
+    status, _, err = run_cli(*_run_argv("compare", out, opts, sets))
     _check(status, err, out)
 
 
