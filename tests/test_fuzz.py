@@ -189,3 +189,29 @@ def test_fuzz_render(run_cli, two_runs, tmp_path, opts, name, poster):
         argv += ["--poster", sub / poster]
     status, _, err = run_cli(*argv)
     _check(status, err, sub)
+
+
+@settings(max_examples=FUZZ_EXAMPLES // 4, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(controller=st.sampled_from(["iansmc", "nnsmc", "iansmc", "smc-sat", "pid", ""]),
+       budget=st.sampled_from(["15", "15", "14", "0", "-1", "1e9", "1000001", "15.5", "x"]),
+       seed=st.sampled_from(["0", "1", "-1", str(2**64), "x"]),
+       existing=st.booleans(), overwrite=st.booleans())
+def test_fuzz_tune(run_cli, tmp_path, controller, budget, seed, existing, overwrite):
+    # a valid draw costs its budget's runs (15 at the least, about 3 s), so this test draws fewer cases
+    out = tmp_path / f"tune{next(_counter)}"
+    if existing:
+        out.mkdir()
+        (out / "tuned.toml").write_text("# the user's\n")
+    argv = ["tune", "--controller", controller, "--budget", budget, "--seed", seed, "--out", out, "--no-progress"]
+    if overwrite:
+        argv.append("--overwrite")
+    status, _, err = run_cli(*argv)
+    assert status in (0, 1, 2), (status, err)
+    assert "Traceback" not in err and "internal error" not in err, err
+    if status == 2:
+        assert err.strip().count("\n") == 0, err
+        # a refusal leaves what was there: nothing, or the user's file untouched
+        assert (not out.exists()) if not existing else (out / "tuned.toml").read_text() == "# the user's\n"
+    if status == 0:
+        assert {"tuned.toml", "tune.json", "tune.png"} <= {p.name for p in out.iterdir()}

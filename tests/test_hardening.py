@@ -23,7 +23,8 @@ def _strict(text: str):
 
 
 def test_check_surface_with_huge_gains_is_a_verdict_in_strict_json(run_cli):
-    for sets in (("c1=1e308", "c2=1e308"), ("alpha1=1e308", "alpha2=1e308"), ("c1=1e300",)):
+    # the last: alpha2 m l underflowed to 0 in the singular angles (ZeroDivisionError; found by test_fuzz.py)
+    for sets in (("c1=1e308", "c2=1e308"), ("alpha1=1e308", "alpha2=1e308"), ("c1=1e300",), ("alpha2=1e-320", "m=1e-12")):
         args = [a for s in sets for a in ("--set", s)]
         status, out, err = run_cli("check-surface", *args, "--json")
         assert status == 1, err  # a surface that is not admissible: the verdict, exit 1
@@ -218,8 +219,105 @@ def test_a_run_too_long_to_hold_is_refused_before_any_work(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "nnsmc", "run", "--controller", "iansmc", "--duration", "30000",
                            "--out", str(out)], capture_output=True, text=True, timeout=120, preexec_fn=_limited(1.5))
     assert proc.returncode == 2, proc.stderr
-    assert "30,000,002 rows x 13 columns" in proc.stderr and "MiB are available" in proc.stderr
+    # 3 GiB of trajectory: too much for memory, and a spool file's map would not fit the address space
+    assert "30,000,002 rows x 13 columns" in proc.stderr and "MiB of memory are available" in proc.stderr
+    assert "of address space (ulimit -v)" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def _spooled(monkeypatch):
+    """Every trajectory from here on goes to disk (the threshold a long run crosses)."""
+    from nnsmc import resources
+
+    monkeypatch.setattr(resources, "SPOOL_BYTES", 0)
+    monkeypatch.setattr(resources, "available_memory", lambda: 0)
+
+
+@pytest.mark.parametrize("case", [
+    dict(controller="smc-sat"),  # compiled stretches write the spool file in place
+    dict(controller="iansmc", sets={"noise_theta": "1e-4"}),  # Python-stepped rows copied in
+    dict(controller="smc-sat", plant="mujoco", sets={"end_stops": "1"}),  # the contact log spooled too
+    dict(system="furuta", controller="swingup"),  # the swing-up's annotation read a chunk at a time
+])
+def test_a_spooled_run_is_the_same_bits_as_one_held_in_memory(case, monkeypatch):
+    from nnsmc import runner
+
+    kw = dict(case)
+    sets = kw.pop("sets", {})
+    cfg = resolve(**kw, run_values={"duration": "6"}, sets=sets)
+    held = runner.run(cfg)
+    _spooled(monkeypatch)
+    spooled = runner.run(cfg)
+    assert isinstance(spooled.data, np.memmap) and not isinstance(held.data, np.memmap)
+    assert spooled.columns == held.columns and spooled.metrics == held.metrics
+    assert np.array_equal(spooled.data, held.data, equal_nan=True)
+
+
+@pytest.mark.parametrize("controller, sets", [("smc-sat", {}), ("iansmc", {"noise_theta": "1e-4"})])
+def test_a_spooled_runs_memory_does_not_grow_with_its_duration(controller, sets, monkeypatch):
+    # numpy reports its allocations to tracemalloc; a spooled trajectory is a file mapping, not one of them
+    import tracemalloc
+
+    from nnsmc import runner
+
+    _spooled(monkeypatch)
+    peaks = {}
+    for duration in ("20", "200") if sets else ("40", "400"):
+        cfg = resolve(controller=controller, run_values={"duration": duration}, sets=sets)
+        runner.run(resolve(controller=controller, run_values={"duration": "1"}, sets=sets))  # compiled first
+        tracemalloc.start()
+        result = runner.run(cfg)
+        peaks[duration] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    short, long = peaks.values()
+    assert result.data.nbytes > 10 * 2**20 and long < result.data.nbytes / 2  # far less than the rows
+    assert long < short + 2**20, peaks  # ten times the duration, the same memory (one chunk's temporaries)
+
+
+def test_run_spools_beside_its_files_and_writes_the_same_trajectory(run_cli, tmp_path, monkeypatch):
+    args = ("run", "--controller", "smc-sat", "--duration", "3")
+    assert run_cli(*args, "--out", str(tmp_path / "held"))[0] == 0
+    _spooled(monkeypatch)
+    made = []
+    from nnsmc import resources
+
+    real = resources.tempfile.TemporaryFile
+
+    def spy(*a, **kw):
+        made.append(kw.get("dir"))
+        return real(*a, **kw)
+
+    monkeypatch.setattr(resources.tempfile, "TemporaryFile", spy)
+    assert run_cli(*args, "--out", str(tmp_path / "spooled"))[0] == 0
+    assert made == [tmp_path / "spooled"]  # the output's own disk, not a tmpfs /tmp
+    for name in ("trajectory.csv", "metrics.json"):
+        assert (tmp_path / "spooled" / name).read_bytes() == (tmp_path / "held" / name).read_bytes()
+    assert sorted(p.name for p in (tmp_path / "spooled").iterdir()) == sorted(
+        p.name for p in (tmp_path / "held").iterdir())  # the spool file has no name: nothing left behind
+
+
+def test_a_run_that_fits_neither_memory_nor_disk_is_refused_naming_both(run_cli, tmp_path, monkeypatch):
+    from nnsmc import resources
+
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**20)
+    monkeypatch.setattr(resources, "_disk_free", lambda d: 3 * 2**20)
+    status, out, err = run_cli("run", "--controller", "smc-sat", "--duration", "100", "--out", str(tmp_path / "r"))
+    assert status == 2 and "100,002 rows x 9 columns" in err and "1 MiB of memory are available" in err
+    assert "3 MiB free on disk" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_the_late_window_row_is_that_of_the_time_grid():
+    # metrics.late_start_row finds the row without building t = arange(last) * dt (a long run's grid)
+    from nnsmc.metrics import late_start_row
+
+    rng = np.random.default_rng(0)
+    for i in range(3000):
+        last = int(rng.integers(0, 20)) if i % 2 else int(rng.integers(0, 300_000))
+        dt = float(10 ** rng.uniform(-6, 0)) if i % 3 else float(rng.choice([1e-3, 1e-4, 5e-4, 3e-3]))
+        t = np.arange(max(last, 1)) * dt
+        want = int(np.argmax(t >= t[0] + 0.5 * (t[-1] - t[0]))) if last else 0
+        assert late_start_row(last, dt) == want, (last, dt)
 
 
 @pytest.mark.slow

@@ -187,6 +187,20 @@ def equivalent_control(c1, c2, a1, a2, yd, pc, y, v, th, w, sn, cs, ay=0.0, ath=
     return s, ueq, gs
 
 
+@njit(**_JIT)
+def equivalent_along(c1, c2, a1, a2, yd, pc, d1, d2_amp, d2_omega, d2_phase, fu1, fu2, use_fu1, use_d2, use_fu2,
+                     rows, out):
+    """:func:`equivalent_control`'s ``ueq`` with the scenario's accelerations (:func:`scenario_accel`)
+    at each row ``(t, y, v, th, w)`` of ``rows`` into ``out``, up to the first non-finite angle
+    (the rest of ``out`` is left as it is): what the equivalent control of a run really was."""
+    for k in range(rows.shape[0]):
+        t, y, v, th, w = rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 4]
+        if not math.isfinite(th):
+            break
+        ay, ath = scenario_accel(d1, d2_amp, d2_omega, d2_phase, fu1, fu2, t, y, v, th, use_fu1, use_d2, use_fu2)
+        out[k] = equivalent_control(c1, c2, a1, a2, yd, pc, y, v, th, w, math.sin(th), math.cos(th), ay, ath)[1]
+
+
 # --- the scenario's disturbances (eq. 14) -----------------------------------------------
 @njit(**_JIT)
 def scenario_accel(d1, d2_amp, d2_omega, d2_phase, fu1, fu2, t, y, yv, th, use_fu1, use_d2, use_fu2):
@@ -550,10 +564,11 @@ def confirm(k, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, 
 
 
 @njit(**_JIT)
-def confirm_rows(y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out):
-    """Rows ``0 .. len(y) - 1`` of one trial (:func:`_confirm` of each): a single run's trajectory."""
-    for k in range(y.shape[0]):
-        _confirm(k, 0, y[k], th[k], u[k], yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
+def confirm_rows(k0, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start,
+                 last_out):
+    """Rows ``k0 .. k0 + len(y) - 1`` of one trial (:func:`_confirm` of each): a single run's trajectory."""
+    for j in range(y.shape[0]):
+        _confirm(k0 + j, 0, y[j], th[j], u[j], yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
                  late_start, last_out)
 
 

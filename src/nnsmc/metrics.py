@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from . import kernels
+from .resources import row_chunks
 
 METRIC_KEYS = (
     "y_err_final", "y_err_late_max", "theta_max", "settling_time_y",
@@ -53,11 +54,18 @@ def rail_reason(value: float, limit: float, coords=CART_POLE_COORDS) -> str:
 
 
 def late_start_row(last: int, dt: float) -> int:
-    """First row of the second half of a run with ``last`` finite rows."""
+    """First row of the second half of a run with ``last`` finite rows: the first ``k`` with
+    ``k dt >= t[0] + (t[last-1] - t[0]) / 2`` in the float arithmetic of ``t = arange(last) * dt``
+    (without building ``t``: ``k dt`` grows with ``k``, so the row is next to ``(last - 1) / 2``)."""
     if last <= 0:
         return 0
-    t = np.arange(last) * dt
-    return int(np.argmax(t >= t[0] + 0.5 * (t[-1] - t[0])))
+    half = 0.0 + 0.5 * (float(last - 1) * dt - 0.0)
+    k = max(0, (last - 1) // 2 - 2)
+    while k > 0 and float(k) * dt >= half:  # not reached for any finite dt > 0 (kept for dt's round-off)
+        k -= 1
+    while float(k) * dt < half:
+        k += 1
+    return k
 
 
 class Accumulators:
@@ -108,8 +116,8 @@ class Accumulators:
         self.rows += 1
 
     def confirm_rows(self, y: Arr, th: Arr, u: Arr) -> None:
-        """Every row of a one-trial accumulator's trajectory (all finite), in one compiled pass."""
-        kernels.confirm_rows(np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(th, dtype=float),
+        """The next ``len(y)`` rows of a one-trial accumulator's trajectory (all finite), in one compiled pass."""
+        kernels.confirm_rows(self.rows, np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(th, dtype=float),
                              np.ascontiguousarray(u, dtype=float), self.yd, self.band, *self._state())
         self.rows += len(y)
 
@@ -177,12 +185,17 @@ def compute(t: np.ndarray, x: np.ndarray, u: np.ndarray, yd: float, dt: float,
     """
     x = np.asarray(x, dtype=float).reshape(-1, 4)
     u = np.asarray(u, dtype=float)
-    with np.errstate(invalid="ignore"):
-        ok = np.all(np.isfinite(x), axis=1) & np.isfinite(u)
-    # the metrics cover the finite prefix; a diverged run's last row may be inf/NaN
-    last = int(np.argmin(ok)) if not ok.all() else len(ok)
+    # the metrics cover the finite prefix; a diverged run's last row may be inf/NaN.  Two passes a
+    # chunk at a time: a long (spooled) trajectory is never copied whole.
+    last = len(u)
+    for first, end in row_chunks(len(u)):
+        with np.errstate(invalid="ignore"):
+            ok = np.all(np.isfinite(x[first:end]), axis=1) & np.isfinite(u[first:end])
+        if not ok.all():
+            last = first + int(np.argmin(ok))
+            break
     acc = Accumulators(np.array([late_start_row(last, dt)]), yd)
-    if last:
-        acc.confirm_rows(x[:last, 0], x[:last, 2], u[:last])
+    for first, end in row_chunks(last):
+        acc.confirm_rows(x[first:end, 0], x[first:end, 2], u[first:end])
     m = acc.finish(np.zeros(1, dtype=np.int64), dt, diverged)[0]
     return {**m, "diverged": bool(diverged), "t_fail": t_fail}

@@ -34,7 +34,7 @@ from .faults import Actuator, Faults, Sensor
 from .model import State
 from .plants import Plant
 from .plants.analytic import AnalyticPlant
-from .resources import check_trajectory_fits
+from .resources import check_trajectory_fits, row_chunks, trajectory_buffer
 
 BASE_COLUMNS = ("t", "y", "y_dot", "theta", "theta_dot", "u")
 FLUSH_MASK = 2**14 - 1  # Python-stepped rows move from the list into an array every 16384 steps
@@ -120,7 +120,8 @@ def fault_columns(faults: Faults | None) -> tuple[str, ...]:
 def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, dt: float, yd: float,
              theta_limit: float | None = None, rail: float | None = None, control_every: int = 1,
              faults: Faults | None = None, rng: np.random.Generator | None = None,
-             compiled: bool = True, coords: tuple = metrics_mod.CART_POLE_COORDS) -> RunResult:
+             compiled: bool = True, coords: tuple = metrics_mod.CART_POLE_COORDS,
+             spool_dir: str | None = None) -> RunResult:
     """Run ``n_steps`` steps of the closed loop and return the trajectory and metrics.
 
     Parameters
@@ -145,6 +146,10 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     compiled : bool
         Run the stretches that can be compiled in compiled code (default; the rows are the
         same bits); ``False`` steps every row in Python, the reference the tests compare with.
+    spool_dir : str, optional
+        Where a trajectory too large for memory is spooled (:func:`nnsmc.resources.trajectory_buffer`;
+        default: the system's temporary directory).  The rows, the metrics and every pass over
+        them are the same either way; a spooled run's ``data`` is a :class:`numpy.memmap`.
     """
     if n_steps < 0:
         raise InputError(f"n_steps = {n_steps!r} is not allowed: it must be >= 0")
@@ -160,21 +165,34 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     if faults is not None and faults.actuating:
         act = Actuator(faults)
     width = len(BASE_COLUMNS) + len(names) + len(extra_names)
-    check_trajectory_fits(n_steps + 2, width)
+    # Every row goes into one array of the longest run (a faulted step adds a row), in memory or
+    # spooled to disk: compiled stretches write it in place, Python-stepped rows are copied in.
+    rec = trajectory_buffer(n_steps + 2, width, spool_dir)
+    reserve = getattr(plant, "reserve", None)
+    if reserve is not None:  # a plant that logs per row (MuJoCo's end-stop contacts) keeps it alike
+        reserve(n_steps + 2, spool_dir)
     nan_signals = tuple(math.nan for _ in names + extra_names)
-    # The rows go one after another into one flat list of floats: a list of row
+    # The Python-stepped rows go one after another into one flat list of floats: a list of row
     # tuples would add a tracked object a step and set off the garbage collector
     # every few hundred steps (~0.1 µs a step; benchmarks/bench_step.py).
     flat: list[float] = []
     record = flat.extend
-    blocks: list[np.ndarray] = []  # the rows so far, in order: compiled stretches and Python rows
+    filled = [0]  # rows of rec written so far
+
+    def mismatch() -> ValueError:
+        return ValueError(f"controller {controller.name!r}: its signals do not match its "
+                          f"{len(names)} signal_names {names}")
 
     def flush() -> None:
         if len(flat) % width:
-            raise ValueError(f"controller {controller.name!r}: its signals do not match its "
-                             f"{len(names)} signal_names {names}")
+            raise mismatch()
         if flat:
-            blocks.append(np.array(flat, dtype=float).reshape(-1, width))
+            rows = len(flat) // width
+            first = filled[0]
+            if first + rows > len(rec):
+                raise mismatch()
+            rec[first:first + rows] = np.array(flat, dtype=float).reshape(-1, width)
+            filled[0] = first + rows
             flat.clear()
 
     def fault_row(k_next: int) -> tuple[float, ...]:
@@ -204,7 +222,6 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
         bool(getattr(type(controller), "has_compiled_law", lambda: False)())  # any callable with signals may control
     compiled_steps = plant.run_compiled if compiles else None
     law_of = controller.fast if compiles else None
-    rec = np.empty((0, width))
     u_held = np.zeros(1)
     u = u_cmd = 0.0
     extras: tuple[float, ...] = ()
@@ -214,9 +231,9 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
         while True:
             law = law_of() if compiled_steps is not None and fault is None else None
             if law is not None:
-                if not len(rec):
-                    rec = np.empty((n_steps + 1, width))
                 flush()
+                if filled[0] != k:
+                    raise mismatch()
                 u_held[0] = u
                 sig = np.array(controller.signals, dtype=float)
                 done = compiled_steps(k, n_steps, law, u_held, sig, rec, th_lim=lim, rail=rail_lim,
@@ -228,11 +245,13 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
             if done is not None:
                 k1, how = done
                 last = min(k1, n_steps + 1)
-                blocks.append(rec[k:last])
-                calls = rec[k:last][np.arange(k, last) % control_every == 0, 5]  # the law's forces
+                filled[0] = last
+                signals = tuple(sig.tolist())
+                for first, end in list(row_chunks(last - k)) or [(0, 0)]:  # the law's forces, a chunk at a time
+                    rows = np.arange(k + first, k + end)
+                    controller.after_fast(rec[k + first:k + end, 5][rows % control_every == 0], signals)
                 if how == kernels.BAD_FORCE:
-                    calls = np.append(calls, u_held[0])
-                controller.after_fast(calls, tuple(sig.tolist()))
+                    controller.after_fast(u_held[:1].copy(), signals)
                 u = float(u_held[0])
                 if how == kernels.RANGE_DONE:
                     k = n_steps
@@ -293,12 +312,10 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
         plant.close()
     flush()
     n_rows = k + 2 if faulted else k + 1
-    if sum(len(b) for b in blocks) != n_rows:
-        raise ValueError(f"controller {controller.name!r}: its signals do not match its "
-                         f"{len(names)} signal_names {names}")
-    # one stretch over all the rows: its array is the trajectory; else a copy (a run that stopped
-    # early keeps no unused rows)
-    data = rec if len(blocks) == 1 and len(blocks[0]) == len(rec) else np.concatenate(blocks)
+    if filled[0] != n_rows:
+        raise mismatch()
+    # in memory, a run that stopped early keeps no unused rows
+    data = rec[:n_rows] if isinstance(rec, np.memmap) or 2 * n_rows > len(rec) else rec[:n_rows].copy()
     diverged = reason is not None
     t_fail = float(data[-1, 0]) if diverged else None
     m = metrics_mod.compute(data[:, 0], data[:, 1:5], data[:, 5], yd, dt, diverged, t_fail)
@@ -306,22 +323,24 @@ def simulate(plant: Plant, controller: Controller, x0: State, n_steps: int, *, d
     return RunResult(columns=BASE_COLUMNS + names + extra_names, data=data, metrics=m, reason=reason)
 
 
-def preflight(cfg: RunConfig, runs: int = 1) -> Controller:
+def preflight(cfg: RunConfig, runs: int = 1, spool_dir: str | None = None) -> Controller:
     """Everything ``run(cfg)`` would refuse before simulating, without simulating: the controller
     (which may refuse its parameters), the plant (an MJCF that MuJoCo cannot compile with these
-    parameters) and the memory its trajectory needs (``runs`` such trajectories held at once)."""
+    parameters) and the room its trajectory needs, in memory or spooled to ``spool_dir``
+    (``runs`` such trajectories held at once)."""
     controller = make_controller(cfg)
     make_plant(cfg).close()  # a MuJoCo model compiles in milliseconds
     width = len(BASE_COLUMNS) + len(controller.signal_names) + len(fault_columns(cfg.faults_obj()))
-    check_trajectory_fits(runs * (cfg.n_steps + 2), width)
+    check_trajectory_fits(runs * (cfg.n_steps + 2), width, spool_dir=spool_dir)
     return controller
 
 
-def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:
+def run(cfg: RunConfig, integrator: str = "rk4", spool_dir: str | None = None) -> RunResult:
     """Build the plant and controller of ``cfg`` and simulate.
 
     The run's randomness (sensor noise) comes from one generator seeded with the
-    run's ``seed``, so the same configuration gives the same bytes.
+    run's ``seed``, so the same configuration gives the same bytes.  A trajectory too
+    large for memory is spooled to ``spool_dir`` (:func:`simulate`).
     """
     plant = make_plant(cfg, integrator)
     controller = make_controller(cfg)
@@ -329,7 +348,7 @@ def run(cfg: RunConfig, integrator: str = "rk4") -> RunResult:
         plant, controller, cfg.run["x0"].value, cfg.n_steps,
         dt=cfg.run["dt"].value, yd=cfg.run["yd"].value, theta_limit=cfg.run["theta_limit"].value,
         rail=cfg.run["rail"].value, control_every=cfg.control_every, faults=cfg.faults_obj(),
-        rng=np.random.default_rng(cfg.run["seed"].value), coords=coords_of(cfg.system),
+        rng=np.random.default_rng(cfg.run["seed"].value), coords=coords_of(cfg.system), spool_dir=spool_dir,
     )
     result.config = cfg
     result.columns = base_columns(cfg) + tuple(result.columns[len(BASE_COLUMNS):])

@@ -58,13 +58,14 @@ def summary(result) -> str:
 def main(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     verdict = check_run_surface(cfg, force=args.force)
-    preflight(cfg)  # a controller that refuses its parameters (swingup's catch), a run too long to hold: before any file exists
+    # a controller that refuses its parameters (swingup's catch), a run too long to keep: before any file exists
+    preflight(cfg, spool_dir=args.out)
     if args.video:
         from ..report import video
         video.preflight(args.video, made=args.out)  # a bad path or no ffmpeg: fail before the run
         outputs.refuse_existing(args.video, args.overwrite)
     out = outputs.prepare_dir(args.out, overwrite=args.overwrite)
-    result = run(cfg)
+    result = run(cfg, spool_dir=str(out))  # a trajectory too large for memory is spooled beside its files
     outputs.write_run(out, result)
     print(summary(result))
     print(f"  wrote {out}/trajectory.csv, metrics.json, config.json")

@@ -91,6 +91,7 @@ import numpy as np
 
 from .. import kernels, systems
 from ..errors import InputError
+from ..resources import row_chunks
 from ..model import PlantConstants, State
 from ..params import Param
 from .base import Controller
@@ -319,28 +320,44 @@ class SwingUp(Controller):
     def annotate(self, result: Any) -> None:
         """Hand-over and upright times, and the swing-up's failure rules (module docstring)."""
         t = result.t
+        n = len(t)
         cols = [i for i, w in zip((0, 2), self.wraps) if w]  # the wrapping angles' columns of x
-        xs = result.x[:, cols]
-        ok = np.all(np.isfinite(xs), axis=1)
-        xw = np.full_like(xs, np.nan)
-        xw[ok] = np.remainder(xs[ok] + np.pi, 2 * np.pi) - np.pi
-        worst = np.max(np.abs(np.nan_to_num(xw, nan=np.inf)), axis=1)  # the farthest wrapping angle, per row
-        th = result.x[:, 2]
+        th_last = x1_last = None  # the last finite theta (rows with finite wrapping angles) and x1
+        last_out = -1  # the last row off upright
+        lost = None  # the first row after the hand-over with a wrapping angle beyond LOST_ANGLE
+        for first, end in row_chunks(n):  # a long (spooled) run is read a chunk at a time
+            x = result.x[first:end]
+            xs = x[:, cols]
+            ok = np.all(np.isfinite(xs), axis=1)
+            xw = np.full_like(xs, np.nan)
+            xw[ok] = np.remainder(xs[ok] + np.pi, 2 * np.pi) - np.pi
+            worst = np.max(np.abs(np.nan_to_num(xw, nan=np.inf)), axis=1)  # the farthest wrapping angle, per row
+            if ok.any():
+                th_last = float(x[:, 2][ok][-1])
+            x1 = x[:, 0][np.isfinite(x[:, 0])]
+            if x1.size:
+                x1_last = float(x1[-1])
+            out = np.nonzero(~(worst <= UPRIGHT_TOL))[0]
+            if out.size:
+                last_out = first + int(out[-1])
+            if lost is None and self.t_catch is not None:
+                after = (t[first:end] >= self.t_catch) & ok & (worst > LOST_ANGLE)
+                if after.any():
+                    j = int(np.argmax(after))
+                    lost = (first + j, float(worst[j]))
         m = result.metrics
         m["t_catch"] = self.t_catch
-        m["theta_wrapped_final"] = (float(np.remainder(th[ok][-1] + np.pi, 2 * np.pi) - np.pi)
-                                    if ok.any() else None)
+        m["theta_wrapped_final"] = (float(np.remainder(th_last + np.pi, 2 * np.pi) - np.pi)
+                                    if th_last is not None else None)
         if self.wraps[0]:  # the base metrics' x1 errors count whole turns (the acrobot's elbow may make one)
-            x1 = result.x[:, 0][np.isfinite(result.x[:, 0])]
-            m["x1_wrapped_final"] = float(np.remainder(x1[-1] + np.pi, 2 * np.pi) - np.pi) if x1.size else None
-        out = ~(worst <= UPRIGHT_TOL)
-        last_out = np.nonzero(out)[0]
-        if last_out.size == 0:
+            m["x1_wrapped_final"] = (float(np.remainder(x1_last + np.pi, 2 * np.pi) - np.pi)
+                                     if x1_last is not None else None)
+        if last_out < 0:
             m["t_upright"] = float(t[0])
-        elif last_out[-1] == len(t) - 1:
+        elif last_out == n - 1:
             m["t_upright"] = None
         else:
-            m["t_upright"] = float(t[last_out[-1] + 1])
+            m["t_upright"] = float(t[last_out + 1])
         if result.reason is not None:
             return
         failure = None
@@ -351,13 +368,11 @@ class SwingUp(Controller):
             if math.isfinite(self.catch_rate):
                 rule += f" and rates < {self.catch_rate:g} rad/s"
             failure = (f"swing-up: no hand-over within the run ({rule} never held)", float(t[-1]))
-        else:
-            after = (t >= self.t_catch) & ok & (worst > LOST_ANGLE)
-            if after.any():
-                k = int(np.argmax(after))
-                failure = (f"swing-up: {self.caught.name} lost the {self.system.name} after the hand-over at t = "
-                           f"{self.t_catch:.3f} s (|wrap({angles})| up to {worst[k]:.3g} rad > pi/2 at "
-                           f"t = {t[k]:.3f} s)", float(t[k]))
+        elif lost is not None:
+            k, w = lost
+            failure = (f"swing-up: {self.caught.name} lost the {self.system.name} after the hand-over at t = "
+                       f"{self.t_catch:.3f} s (|wrap({angles})| up to {w:.3g} rad > pi/2 at "
+                       f"t = {t[k]:.3f} s)", float(t[k]))
         if failure is not None:
             result.reason = failure[0]
             m["reason"] = failure[0]

@@ -39,6 +39,7 @@ import numpy as np
 from .. import systems
 from ..model import State
 from ..scenarios import Scenario
+from ..resources import row_chunks, trajectory_buffer
 from .mujoco_disturbance import N_USERDATA, check_model, ensure_installed
 from .mujoco_disturbance import userdata as disturbance_userdata
 # the model side, re-exported: scripts import these from here
@@ -119,7 +120,10 @@ class MujocoPlant:
             scenario, lever, (self._sign, self._up, self._sq, self._hq, self._sd, self._hd), (self._sa, self._ua))
         self._stops = frozenset(i for i in (mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in STOP_NAMES)
                                 if i >= 0)
-        self._contact_log: list[tuple[int, float]] = []
+        # the end-stop contacts per row (n, force), rows 0 .. _logged - 1; reserve() sizes it for a run
+        self._contact_log = np.empty((1024 if self._stops else 0, 2))
+        self._logged = 0
+        self._spool: str | None = None
         self._wrench = np.zeros(6)
 
     @classmethod
@@ -231,7 +235,7 @@ class MujocoPlant:
         self._k = 0
         self._saturated = 0
         self._steps = 0
-        self._contact_log = []
+        self._logged = 0
         if self._stops:
             self._record_contacts()
         self._fault = self._warning_text() if self._warning_log else None
@@ -300,7 +304,18 @@ class MujocoPlant:
                 n += 1
                 mujoco.mj_contactForce(self.model, data, i, self._wrench)
                 force += float(self._wrench[0])
-        self._contact_log.append((n, force))
+        log, k = self._contact_log, self._logged
+        if k == len(log):  # not reserved for this many rows (a plant stepped by hand): grow
+            log = self._contact_log = np.concatenate([log, np.empty((max(len(log), 1024), 2))])
+        log[k] = n, force
+        self._logged = k + 1
+
+    def reserve(self, n_rows: int, spool_dir: str | None = None) -> None:
+        """Room for ``n_rows`` rows of the end-stop contact log, kept as the run's trajectory is
+        (:func:`nnsmc.resources.trajectory_buffer`: in memory, or spooled to ``spool_dir``)."""
+        self._spool = spool_dir
+        if self._stops:
+            self._contact_log = trajectory_buffer(n_rows, 2, spool_dir, "the end-stop contact log")
 
     def state(self) -> State:
         q, v = self._q_mv, self._v_mv
@@ -325,16 +340,26 @@ class MujocoPlant:
           limit and was clipped) and ``actuator_u_max``.
         """
         if self._stops:
-            rows = len(result.data)
-            log = np.full((rows, 2), np.nan)
-            got = np.array(self._contact_log[:rows], dtype=float).reshape(-1, 2)
-            log[:len(got)] = got
-            log[~np.isfinite(result.data[:, 1]), :] = np.nan
+            data = result.data
+            rows, width = data.shape
+            out = trajectory_buffer(rows, width + 2, self._spool)
+            first_hit, f_max = None, -math.inf
+            for first, end in row_chunks(rows):  # a long (spooled) run a chunk at a time
+                log = np.full((end - first, 2), np.nan)
+                got = self._contact_log[first:min(end, self._logged)]
+                log[:len(got)] = got
+                log[~np.isfinite(data[first:end, 1]), :] = np.nan
+                out[first:end, :width] = data[first:end]
+                out[first:end, width:] = log
+                hit = np.nonzero(np.nan_to_num(log[:, 0]) > 0)[0]
+                if first_hit is None and hit.size:
+                    first_hit = float(data[first + hit[0], 0])
+                if np.isfinite(log[:, 1]).any():
+                    f_max = max(f_max, float(np.nanmax(log[:, 1])))
             result.columns = tuple(result.columns) + ("n_contacts", "contact_force")
-            result.data = np.hstack([result.data, log])
-            hit = np.nonzero(np.nan_to_num(log[:, 0]) > 0)[0]
-            result.metrics["end_stop_contact_time"] = float(result.data[hit[0], 0]) if hit.size else None
-            result.metrics["contact_force_max"] = float(np.nanmax(log[:, 1])) if np.isfinite(log[:, 1]).any() else None
+            result.data = out
+            result.metrics["end_stop_contact_time"] = first_hit
+            result.metrics["contact_force_max"] = f_max if math.isfinite(f_max) else None
         if self.u_limit is not None:
             result.metrics["actuator_u_max"] = self.u_limit
             result.metrics["actuator_saturated_steps"] = self._saturated

@@ -78,16 +78,17 @@ def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> 
     This is what the equivalent control really was; controllers cannot compute it
     (they only know the nominal plant); the report uses it to judge claim 5.
     """
-    g = cfg.controller_params()
-    surf = Surface.from_params(g)
+    from .. import kernels, systems
+
+    surf = Surface.from_params(cfg.controller_params())
     true_p = cfg.true_params()
-    scen = cfg.scenario_obj()
-    yd = cfg.run["yd"].value
+    sc = cfg.scenario_obj()
     out = np.full(len(data), math.nan)
-    for k, (t, y, yv, th, thv) in enumerate(data[:, :5].tolist()):
-        if not math.isfinite(th):
-            break
-        out[k] = surf.equivalent(true_p, (y, yv, th, thv), yd, scen.accel(t, y, yv, th, thv))[1]
+    kernels.equivalent_along(surf.c1, surf.c2, surf.alpha1, surf.alpha2, float(cfg.run["yd"].value),
+                             systems.of(true_p).constants(true_p),
+                             sc.d1, sc.d2_amp, sc.d2_omega, sc.d2_phase, sc.fu1_gain, sc.fu2_gain,
+                             sc.fu1_gain != 0.0, sc.d2_amp != 0.0, sc.fu2_gain != 0.0,
+                             np.ascontiguousarray(data[:, :5], dtype=float), out)
     return out
 
 

@@ -59,7 +59,14 @@ def singular_angles(alpha1: float, alpha2: float, p: CartPoleParams) -> list[flo
     ml = p.m * p.lc
     if alpha2 == 0.0:
         return [] if alpha1 != 0.0 else [float("nan")]
-    ratio = alpha1 * p.hinge_inertia / (alpha2 * ml)
+    den = alpha2 * ml
+    if den != 0.0 and math.isfinite(den):
+        ratio = alpha1 * p.hinge_inertia / den
+    elif alpha1 == 0.0:
+        ratio = 0.0
+    else:  # alpha2 m l under- or overflowed (alpha2 = 1e-320, m = 1e-12): the quotients one at a time
+        ratio = (alpha1 / alpha2) * (p.hinge_inertia / ml) if ml != 0.0 else math.inf
+        ratio = 0.0 if math.isnan(ratio) else ratio
     if abs(ratio) > 1.0:
         return []
     th = math.acos(ratio)
