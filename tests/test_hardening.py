@@ -393,3 +393,26 @@ def test_an_unwritable_output_is_refused_before_any_work(argv, short_run, tmp_pa
     (line,) = captured.err.strip().splitlines()
     assert "/proc/" in line and ("not writable" in line or "cannot create" in line), line
     assert "wrote" not in captured.out and not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_reproduce_without_video_renders_no_video_in_any_section(tmp_path, monkeypatch):
+    # `reproduce --no-video` once still rendered the swing-up and end-stop videos
+    from functools import partial
+
+    from nnsmc.report import compare, video
+    from nnsmc.report.family import family_section
+    from nnsmc.report.friction import friction_section
+    from nnsmc.report.swingup import swingup_section
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a video was rendered with the videos off")
+
+    for name in ("write_video", "render_run", "make_job", "write_poster"):
+        monkeypatch.setattr(video, name, refuse)
+    monkeypatch.setattr(compare, "compare_video", refuse)
+    for section in (swingup_section, friction_section, partial(family_section, systems_=("crane",))):
+        text, files = section(tmp_path, 1, videos=False)
+        assert "videos are off (--no-video)" in text
+        assert [f for f, _ in files if not f.endswith(".png")] == []
+    assert not (tmp_path / "videos").exists()
