@@ -416,3 +416,10 @@ def test_reproduce_without_video_renders_no_video_in_any_section(tmp_path, monke
         assert "videos are off (--no-video)" in text
         assert [f for f, _ in files if not f.endswith(".png")] == []
     assert not (tmp_path / "videos").exists()
+
+
+def test_plot_with_a_window_reaching_1e308_is_drawn_not_an_internal_error(run_cli, tmp_path):
+    # matplotlib's tick locator overflowed on an axis of 1e308 s (found by test_fuzz.py)
+    assert run_cli("run", "--controller", "smc-sat", "--duration", "0.1", "--out", str(tmp_path / "a"))[0] == 0
+    status, out, err = run_cli("plot", str(tmp_path / "a"), "--window=-1,1e308", "--out", str(tmp_path / "p.png"))
+    assert status == 0 and err == "" and (tmp_path / "p.png").is_file(), err

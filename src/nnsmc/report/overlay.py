@@ -112,7 +112,12 @@ def overlay(series: Sequence[Series], columns: Sequence[str], window: tuple[floa
         ax.set_ylabel(f"{name} [{known.get(name, NO_UNIT)}]")
         ax.grid(alpha=0.3)
     if window is not None:
-        axes[-1].set_xlim(*window)
+        # the window, cut to the runs' times: a limit of 1e308 s overflowed matplotlib's tick locator
+        times = np.concatenate([s.column("t") for s in series]) if series else np.zeros(0)
+        times = times[np.isfinite(times)]
+        lo, hi = (max(window[0], times.min()), min(window[1], times.max())) if times.size else window
+        if lo < hi:
+            axes[-1].set_xlim(lo, hi)
     axes[-1].set_xlabel(axis_label("t"))
     axes[0].legend(fontsize=7, ncol=2 if len(series) > LEGEND_ROWS else 1)
     if title:
