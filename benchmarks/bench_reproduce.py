@@ -1,8 +1,9 @@
 """Wall time of ``nnsmc reproduce`` on this machine (issue 12 target: at most 75 s on 2 cores).
 
-Measured side by side in one run: the full reproduction (runs, figures, Monte Carlo,
-swing-up and friction sections, videos) and the bare run matrix with figures only
-(``--no-video --no-robustness``), so the cost of the extra sections is their difference.
+Measured side by side in one run: the full reproduction (runs, figures, the sensitivity family,
+Monte Carlo, swing-up, friction and family sections, videos), the run matrix with figures and the
+sensitivity family (``--no-video --no-robustness``) and the bare run matrix with figures only
+(``--sensitivity 0`` too), so the cost of each part is a difference.
 
     python benchmarks/bench_reproduce.py [--write]
 """
@@ -37,7 +38,8 @@ def main() -> None:
     ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
     a = ap.parse_args()
     load0 = os.getloadavg()[0]
-    bare = timed(["--no-video", "--no-robustness"])
+    bare = timed(["--no-video", "--no-robustness", "--sensitivity", "0"])
+    sens = timed(["--no-video", "--no-robustness"])
     full = timed([])
     load1 = os.getloadavg()[0]
     cpu = cpu_model()
@@ -45,7 +47,8 @@ def main() -> None:
         MARK[0], "## Reproduction (`benchmarks/bench_reproduce.py`)", "",
         f"{time.strftime('%Y-%m-%d')}, {cpu}, {os.cpu_count()} cores, 1-minute load {load0:.2f} before, {load1:.2f} after.", "",
         "| command | wall [s] | goal |", "|---|---:|---|",
-        f"| `nnsmc reproduce --no-video --no-robustness` (the 150 runs, figures, claims, report) | {bare:.1f} | |",
+        f"| `nnsmc reproduce --no-video --no-robustness --sensitivity 0` (the run matrix, figures, claims, report) | {bare:.1f} | |",
+        f"| `nnsmc reproduce --no-video --no-robustness` (plus the sensitivity family: 32 designs, 896 analytic runs) | {sens:.1f} | |",
         f"| `nnsmc reproduce` (plus Monte Carlo, swing-up, friction and family sections and all videos) | {full:.1f} | <= 75 s (issue 12): {'met' if full <= 75 else 'NOT met'} |",
         f"| ratio full / bare | {full / bare:.2f} | |", MARK[1]])
     print(text)

@@ -38,7 +38,8 @@ def report_dir(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("html") / "r"
     specs = [RunSpec("smc-sat", p, "matched", 1.2) for p in ("analytic", "mujoco")]
-    res = reproduce(out, workers=1, duration=1.0, progress=False, specs=specs, videos=False, robustness=False)
+    res = reproduce(out, workers=1, duration=1.0, progress=False, specs=specs, videos=False,
+                    robustness=False, sensitivity=0)
     return out, res
 
 

@@ -99,7 +99,8 @@ def test_reproduction_report_tables_are_valid_gfm(records, tmp_path):
     found = assert_valid_tables(text, at_least=8)
     rows = cells_of(found, "#")
     assert [r[0] for r in rows] == ["1", "2", "3", "4", "5", "6"]
-    assert "|y - yd| <= 0.05 m" in rows[0][4]  # claim 1's rule, whole (after its margin)
+    assert "|y - yd| <= 0.05 m" in rows[0][5]  # claim 1's rule, whole (after its margin and sensitivity)
+    assert rows[0][4] == "n/a"  # no family of designs was run
     paper = cells_of(found, "run")[0]
     assert paper[0] == "smc-sat-paper-none-m1.2-mujoco" and paper[3].startswith("|theta| = ")
     params = {r[1]: r for r in cells_of(found, "group")}

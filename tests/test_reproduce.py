@@ -30,7 +30,8 @@ def test_run_matrix_covers_the_paper():
 def test_small_reproduction_writes_every_file(tmp_path):
     specs = [RunSpec(c, p, "matched", 1.2) for c in ("smc-sat", "nnsmc") for p in ("analytic", "mujoco")]
     specs.append(RunSpec("smc-sat", "analytic", "none", 1.2, design="paper"))
-    res = reproduce(tmp_path / "r", workers=1, duration=3.0, progress=False, specs=specs, videos=False, robustness=False)
+    res = reproduce(tmp_path / "r", workers=1, duration=3.0, progress=False, specs=specs, videos=False,
+                    robustness=False, sensitivity=0)
     out = tmp_path / "r"
     for name in ("REPORT.md", "claims.json", "metrics.json", "metrics.md", "plant_differences.json"):
         assert (out / name).is_file(), name
@@ -58,3 +59,13 @@ def test_readme_claims_table_matches_a_fresh_reproduction(tmp_path):
     readme = (ROOT / "README.md").read_text()
     table = {int(m.group(1)): m.group(2) for m in re.finditer(r"^\| (\d) \| [^|]+\| \*\*([a-z ]+)\*\*", readme, re.M)}
     assert table == {c["id"]: c["verdict"] for c in res["claims"]}
+    # every verdict judged again over the family of admissible designs (issue 13 §3), as README says
+    for c in res["claims"]:
+        s = c["sensitivity"]
+        assert s["designs"] >= 32 and sum(s["counts"].values()) == s["designs"]
+        assert c["reported"] == ("depends on the design" if s["depends_on_the_design"] else c["verdict"])
+        row = next(line for line in readme.splitlines() if line.startswith(f"| {c['id']} |"))
+        assert ("depends on the design" in row) == s["depends_on_the_design"], row
+        if s["depends_on_the_design"]:
+            assert f"deciding: {s['deciding']['parameter']}" in row, row
+    assert (tmp_path / "r" / "sensitivity.json").is_file() and (tmp_path / "r" / "figures" / "sensitivity.png").is_file()

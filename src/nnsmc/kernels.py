@@ -438,9 +438,11 @@ def iansmc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, e
 
 @njit(inline="always", **_JIT)
 def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started,
-           W, prev, prev_phi, i, phi_now):
+           W, prev, prev_phi, i, phi_now, model_target=False):
     """eq. 32-36 with the NLMS rule of docs/design.md §6 for trial ``i``: row ``i`` of ``W``, ``prev_phi``
     (N, k) and ``prev`` (N, 4: ``S, u, g_S, phi·phi`` of the previous step) in place (``phi_now``: scratch).
+    ``model_target``: the target is the nominal model's ``ueq`` at this step (the paper's Fig. 14
+    read literally), not the one measured from the last step's change of S.
 
     Returns ``(u, S, ueq, ueq_nn, usw)``: ``ueq`` is the nominal model's, never applied.
     """
@@ -455,7 +457,16 @@ def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, 
     sgn = 1.0 if gs > 0 else -1.0
     sw = _sign(s) if use_sign else _clip(s / phi, -1.0, 1.0)
     usw = neg_K * sw * sgn
-    if started:
+    if model_target:
+        acc = W[i, 0] * phi_now[0]
+        pp = phi_now[0] * phi_now[0]
+        for j in range(1, k):
+            acc = acc + W[i, j] * phi_now[j]
+            pp = pp + phi_now[j] * phi_now[j]
+        gain = gamma * (ueq - acc) / (pp + 1e-9)
+        for j in range(k):
+            W[i, j] = W[i, j] + gain * phi_now[j]
+    elif started:
         target = prev[i, 1] - (s - prev[i, 0]) / (dt * prev[i, 2])
         acc = W[i, 0] * prev_phi[i, 0]
         for j in range(1, k):
@@ -476,11 +487,13 @@ def _nnsmc(sc, pc, y, v, th, w, sn, cs, neg_K, phi, use_sign, dt, gamma, scale, 
 
 
 @njit(**_JIT)
-def nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started, W, prev, prev_phi):
+def nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centres, w2, started, W, prev, prev_phi,
+              model_target=False):
     """:func:`_nnsmc` of one trial (``W``, ``prev_phi`` (1, k), ``prev`` (1, 4)); its signals add ``|W|``
     after the update."""
     u, s, ueq, acc, usw = _nnsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_K, phi, use_sign, dt, gamma,
-                                 scale, centres, w2, started, W, prev, prev_phi, 0, np.empty(W.shape[1]))
+                                 scale, centres, w2, started, W, prev, prev_phi, 0, np.empty(W.shape[1]),
+                                 model_target)
     ww = 0.0
     for j in range(W.shape[1]):
         ww = ww + W[0, j] * W[0, j]
@@ -669,7 +682,7 @@ def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
             out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3], P[4], V1, M2,
-                            V2, P[5] != 0.0, A[0], A[1], A[2], i, scratch)[0]
+                            V2, P[5] != 0.0, A[0], A[1], A[2], i, scratch, P[6] != 0.0)[0]
     elif kind == LAW_LQR:
         for i in range(n):
             out[i] = _lqr(V1, P[0], P[1], y[i], v[i], th[i], w[i], P[2], V2, P[3], P[4], A[0], i)[0]
@@ -742,7 +755,7 @@ def law_one(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, sig):
         return u
     if kind == LAW_NNSMC:
         u, s0, s1, s2, s3, s4 = nnsmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2,
-                                          P[5] != 0.0, A[0], A[1], A[2])
+                                          P[5] != 0.0, A[0], A[1], A[2], P[6] != 0.0)
         sig[0], sig[1], sig[2], sig[3], sig[4] = s0, s1, s2, s3, s4
         return u
     if kind == LAW_LQR:

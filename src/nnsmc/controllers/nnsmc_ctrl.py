@@ -17,6 +17,11 @@ gives neither the input nor the learning rule, so (docs/design.md):
 * rule: normalised least mean squares, ``W += gamma e phi / (|phi|² + 1e-9)``,
   ``e = ueq_meas - W·phi``, stable for ``0 < gamma < 2`` (per step).
 
+``target = model`` is the variant the paper's Fig. 14 implies ("ueq and ueqNN almost
+coincide", ueq being eq. 8): the same rule on the current step's basis with the nominal
+model's ``ueq`` as the target, so the network learns the model's equivalent control and
+none of the mass error or the disturbances (docs/fairness.md §6).
+
 ``sign(g_S)`` makes ``-K sw(S)`` push S towards zero for either sign of the
 surface weights; for the default design ``g_S > 0`` near upright and the term is
 the paper's ``-K sw(S)``.  The weights start at zero (no offline phase).  The
@@ -56,6 +61,9 @@ class NNSMC(Controller):
         "rbf_span_theta": Param(0.3, "chosen", "centres of theta on [-span, span] [rad]", check="positive"),
         "rbf_span_thetadot": Param(1.5, "chosen", "centres of theta_dot on [-span, span] [rad/s]", check="positive"),
         "rbf_width": Param(1.0, "chosen", "width of every node in the scaled input (z / span)", check="positive"),
+        "target": Param("measured", "chosen", "what the network learns: measured (the ueq the true plant needed over "
+                        "the last step) or model (eq. 8 on the nominal model, the paper's Fig. 14 read literally)",
+                        kind="str", choices=("measured", "model")),
     }
     # docs/fairness.md: K already gives SMC's switching authority; one tuning procedure for the network
     FAIR: dict = {}
@@ -88,6 +96,7 @@ class NNSMC(Controller):
         self.sc = np.array([surf.c1, surf.c2, surf.alpha1, surf.alpha2, self.yd], dtype=float)
         self.pc = systems.of(self.nominal).constants(self.nominal)
         self.use_sign = self.switch == "sign"
+        self.model_target = p["target"] == "model"
         self.w2 = self.widths ** 2
         self.reset()
 
@@ -105,7 +114,8 @@ class NNSMC(Controller):
 
     def __call__(self, t: float, x: State) -> float:
         u, *sig = kernels.nnsmc_one(self.sc, self.pc, *x, -self.K, self.phi, self.use_sign, self.dt, self.gamma,
-                                    self.scale, self.centres, self.w2, self.started, self.W, self.prev, self.prev_phi)
+                                    self.scale, self.centres, self.w2, self.started, self.W, self.prev, self.prev_phi,
+                                    self.model_target)
         self.started = True
         self.signals = tuple(sig)
         return u
@@ -113,7 +123,8 @@ class NNSMC(Controller):
     LAW_STATE = ("W", "prev", "prev_phi")
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_NNSMC, (-self.K, self.phi, self.use_sign, self.dt, self.gamma, self.started),
+        return (kernels.LAW_NNSMC, (-self.K, self.phi, self.use_sign, self.dt, self.gamma, self.started,
+                                    self.model_target),
                 self.sc, self.pc, self.scale, self.w2, self.centres)
 
     def fast(self) -> tuple | None:

@@ -32,6 +32,7 @@ RESOLUTION_K = 2.0
 FAIR_DESIGN = {"iansmc": "tuned", "nnsmc": "tuned"}  # the rest: default (docs/fairness.md)
 
 VERDICTS = ("holds", "partly", "does not hold", "not judged")
+MODEL_TARGET = "model-target"  # the NNSMC variant that learns the nominal model's ueq (nnsmc.report.runs)
 
 
 @dataclass
@@ -45,6 +46,13 @@ class Claim:
     parts: dict[str, bool] = field(default_factory=dict)
     # how far the deciding number is from flipping the verdict (margin())
     margin: dict[str, Any] = field(default_factory=dict)
+    # the verdict over a family of admissible designs (nnsmc.report.sensitivity.analyse)
+    sensitivity: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def reported(self) -> str:
+        """The verdict as reported: "depends on the design" when it flips inside the family."""
+        return "depends on the design" if self.sensitivity.get("depends_on_the_design") else self.verdict
 
     @property
     def holding(self) -> list[str]:
@@ -52,7 +60,8 @@ class Claim:
 
     def as_json(self) -> dict[str, Any]:
         return {"id": self.id, "claim": self.text, "verdict": self.verdict, "rule": self.rule, "numbers": self.numbers,
-                "parts": self.parts, "holding": self.holding, "margin": self.margin}
+                "parts": self.parts, "holding": self.holding, "margin": self.margin,
+                "sensitivity": self.sensitivity, "reported": self.reported}
 
 
 def margin(name: str, value: float | None, threshold: float, holds_below: bool = True) -> dict[str, Any]:
@@ -292,7 +301,13 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
         f"holds if <= {COINCIDE_REL}, partly if <= {ROUGHLY_REL}",
         {"relative_rms_error": errs, "t_reach_s": [post(r, "t_reach") for r in rs],
          "relative_rms_vs_nominal_ueq": [r.get("ueq_nominal_rel_err") for r in rs],
-         "design": rs[0].get("design") if rs else None},
+         "design": rs[0].get("design") if rs else None,
+         # NNSMC as the paper implies it (its network learns the nominal model's ueq): how close it comes
+         # to what it learns, and to the true ueq the claim is judged on (docs/fairness.md §6)
+         **({"model_target_variant": {"relative_rms_vs_true_ueq": [r.get("ueq_nn_rel_err") for r in mt],
+                                      "relative_rms_vs_model_ueq": [r.get("ueq_nn_vs_model_rel_err") for r in mt]}}
+            if (mt := [r for r in records if r["controller"] == "nnsmc" and r.get("variant") == MODEL_TARGET
+                       and r["scenario"] == "matched"]) else {})},
         {}, margin("worst relative RMS error", worst5, COINCIDE_REL if verdict5 == "holds" else ROUGHLY_REL),
     ))
 

@@ -249,3 +249,38 @@ def claims_bar_figure(values: dict[str, Any], title: str, ylabel: str, log: bool
 def claims_bar(path: Path, values: dict[str, Any], title: str, ylabel: str, log: bool = False) -> Path:
     """Write :func:`claims_bar_figure`."""
     return _write(claims_bar_figure(values, title, ylabel, log), path)
+
+
+VERDICT_COLORS = {"holds": "tab:green", "partly": "gold", "does not hold": "tab:red", "not judged": "0.7"}
+
+
+def sensitivity_strip_figure(claims: Sequence[Any], sens: dict[str, Any]):
+    """Each claim's verdict (rows) over the family of designs (columns, sorted by the claim's deciding
+    parameter where it has one); the fair designs' verdict and the deciding parameter in the row label."""
+    from matplotlib.patches import Patch
+
+    n = len(sens["designs"])
+    fig, axes = plt.subplots(len(claims), 1, figsize=(9.0, 0.55 * len(claims) + 1.8), squeeze=False)
+    for ax, c, verdicts, s in zip(axes[:, 0], claims, zip(*sens["verdicts"]), sens["claims"]):
+        deciding = (s.get("deciding") or {}).get("parameter")
+        order = sorted(range(n), key=lambda j: sens["designs"][j]["factors"][deciding]) if deciding else list(range(n))
+        for x, j in enumerate(order):
+            ax.add_patch(plt.Rectangle((x, 0), 0.95, 1, color=VERDICT_COLORS.get(verdicts[j], "0.7")))
+        ax.set_xlim(0, n)
+        ax.set_ylim(0, 1)
+        ax.set_yticks([])
+        ax.set_xticks([])
+        label = f"claim {c.id} (fair design:\n{c.verdict})" + (f"\nsorted by {deciding}" if deciding else "")
+        ax.set_ylabel(label, rotation=0, ha="right", va="center", fontsize=8)
+        for side in ("top", "right", "left", "bottom"):
+            ax.spines[side].set_visible(False)
+    axes[-1, 0].set_xlabel(f"designs of the family ({n}; each row sorted by its claim's deciding parameter, low to high)")
+    fig.legend(handles=[Patch(color=v, label=k) for k, v in VERDICT_COLORS.items()], loc="upper center", ncol=4,
+               fontsize=8, frameon=False, bbox_to_anchor=(0.6, 0.95))
+    fig.suptitle("Each claim's verdict over the family of admissible designs", fontsize=10, y=0.99)
+    fig.subplots_adjust(left=0.24, right=0.98, top=0.82, bottom=0.1, hspace=0.35)
+    return fig
+
+
+def sensitivity_strip(path: Path, claims: Sequence[Any], sens: dict[str, Any]) -> Path | None:
+    return _write(sensitivity_strip_figure(claims, sens), path)

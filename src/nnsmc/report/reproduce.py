@@ -24,7 +24,8 @@ from . import claims as claims_mod
 from . import figures
 from . import markdown as md
 from .html import write_html
-from .runs import ALL_CONTROLLERS, FAULTS, RunSpec, execute, run_matrix
+from .sensitivity import N_DESIGNS, run_family, sensitivity_text
+from .runs import ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, execute, run_matrix
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
@@ -79,14 +80,31 @@ def figure_plan(records: list[dict], yd: float) -> list[tuple[str, str, Callable
     for fig_y, fig_th, scen, what in (("fig04", "fig05", "none", "without perturbation"),
                                       ("fig06", "fig07", "matched", "with matched perturbations"),
                                       ("fig08", "fig09", "unmatched", "with matched and unmatched perturbations")):
-        rs = [r for r in ctrl3 if r["scenario"] == scen] + _pick(base, controller="smc", scenario=scen)
-        add(f"{fig_y}_position_error_{scen}.png", f"Fig. {int(fig_y[3:])}: position error {what}; solid mass x1.2, dashed x0.8",
-            partial(figures.compare_figure, rs, "y", f"Position error y - yd {what} (MuJoCo)", "y - yd [m]", offset=yd), rs)
+        every = [r for r in ctrl3 if r["scenario"] == scen] + _pick(base, controller="smc", scenario=scen)
+        # the paper's Figs. 8-9 show IANSMC alone (claim 3); every controller follows in Figs. 8c-9c
+        rs = _pick(every, controller="iansmc") if scen == "unmatched" else every
+        who = "IANSMC " if scen == "unmatched" else ""
+
+        def title(text: str, alone: bool = scen == "unmatched") -> str:
+            return f"IANSMC: {text}" if alone else text[0].upper() + text[1:]
+        add(f"{fig_y}_position_error_{scen}.png",
+            f"Fig. {int(fig_y[3:])}: {who}position error {what}; solid mass x1.2, dashed x0.8",
+            partial(figures.compare_figure, rs, "y", title(f"position error y - yd {what} (MuJoCo)"),
+                    "y - yd [m]", offset=yd), rs)
         add(f"{fig_y}b_position_error_{scen}_late.png",
             f"Fig. {int(fig_y[3:])}, last {figures.LATE_WINDOW:g} s in millimetres (default designs): the offsets of claims 2, 3 and 6",
-            partial(figures.late_error_figure, rs, f"Position error {what}, last {figures.LATE_WINDOW:g} s (MuJoCo)", yd), rs)
-        add(f"{fig_th}_angle_{scen}.png", f"Fig. {int(fig_th[3:])}: angle {what}",
-            partial(figures.compare_figure, rs, "theta", f"Angle theta {what} (MuJoCo)", "theta [rad]"), rs)
+            partial(figures.late_error_figure, rs, title(f"position error {what}, last {figures.LATE_WINDOW:g} s (MuJoCo)"),
+                    yd), rs)
+        add(f"{fig_th}_angle_{scen}.png", f"Fig. {int(fig_th[3:])}: {who}angle {what}",
+            partial(figures.compare_figure, rs, "theta", title(f"angle theta {what} (MuJoCo)"), "theta [rad]"), rs)
+        if rs is not every:
+            add(f"{fig_y}c_position_error_{scen}_every_controller.png",
+                f"Fig. {int(fig_y[3:])} with every controller (beyond the paper), last {figures.LATE_WINDOW:g} s in millimetres",
+                partial(figures.late_error_figure, every,
+                        f"Position error {what}, every controller, last {figures.LATE_WINDOW:g} s (MuJoCo)", yd), every)
+            add(f"{fig_th}c_angle_{scen}_every_controller.png", f"Fig. {int(fig_th[3:])} with every controller (beyond the paper)",
+                partial(figures.compare_figure, every, "theta", f"Angle theta {what}, every controller (MuJoCo)",
+                        "theta [rad]"), every)
     for name, ctrl, scen, cap in (("fig10_force_smc_sat_none.png", "smc-sat", "none", "Fig. 10: force u of SMC with saturation, no perturbation"),
                                   ("fig10b_force_smc_sign_none.png", "smc", "none", "Fig. 10 (sign): force u of SMC with sign(S): chattering"),
                                   ("fig11_force_iansmc_none.png", "iansmc", "none", "Fig. 11: force u of IANSMC, no perturbation"),
@@ -179,8 +197,8 @@ def metrics_tables(records: list[dict]) -> str:
     lines = []
     groups = [("default design", [r for r in records if r["design"] == "default" and r["variant"] == "default"]),
               ("variants as printed", [r for r in records if (r["variant"] != "default" or r["design"] != "default")
-                                       and not r["variant"].startswith("fault-")]),
-              ("faults", [r for r in records if r["variant"].startswith("fault-")])]
+                                       and "fault-" not in r["variant"]]),
+              ("faults", [r for r in records if "fault-" in r["variant"]])]
     for title, rs in groups:
         for scen in ("none", "matched", "unmatched"):
             sub = [r for r in rs if r["scenario"] == scen]
@@ -192,22 +210,30 @@ def metrics_tables(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def group_label(controller: str, design: str, variant: str) -> str:
+    """``nnsmc``, ``nnsmc (tuned)``, ``nnsmc (tuned, model target)``: a table row's controller."""
+    tags = [t for t in (design if design != "default" else "", variant.replace("-", " ") if variant != "default" else "") if t]
+    return f"{controller} ({', '.join(tags)})" if tags else controller
+
+
 def comparison_tables(records: list[dict]) -> str:
     """One table per scenario: every controller side by side (means over mass scales and plants)."""
     keys = ("y_err_late_max", "y_err_final", "theta_max", "settling_time_y", "iae_y", "effort", "u_max", "chattering")
     lines = []
+    groups = [(c, "default", "default") for c in ALL_CONTROLLERS] + \
+        [(c, "tuned", "default") for c in FAIR_TUNED] + [("nnsmc", "tuned", MODEL_TARGET)]
     for scen in ("none", "matched", "unmatched"):
         rows = []
-        for c in ALL_CONTROLLERS:
-            rs = [r for r in records if r["controller"] == c and r["scenario"] == scen and r["design"] == "default"
-                  and r["variant"] == "default"]
+        for c, design, variant in groups:
+            rs = [r for r in records if r["controller"] == c and r["scenario"] == scen and r["design"] == design
+                  and r["variant"] == variant]
             if not rs:
                 continue
             cells = []
             for k in keys:
                 vals = [r["metrics"][k] for r in rs if r["metrics"][k] is not None]
                 cells.append(_fmt(sum(vals) / len(vals)) if len(vals) == len(rs) else "n/a")
-            rows.append([c, len(rs), sum(r["metrics"]["diverged"] for r in rs), *cells])
+            rows.append([group_label(c, design, variant), len(rs), sum(r["metrics"]["diverged"] for r in rs), *cells])
         lines += [f"### {scen}", "", *md.table(("controller", "runs", "diverged", *(f"mean {k}" for k in keys)), rows), ""]
     return "\n".join(lines)
 
@@ -227,12 +253,17 @@ def fault_table(records: list[dict]) -> str:
             return f"**fails at {m['t_fail']:.2f} s**"
         return f"{_fmt(m['y_err_late_max'], 3)} / {_fmt(m['theta_max'], 3)}"
 
-    for c in ALL_CONTROLLERS:
-        row = [cell(next((r for r in records if r["controller"] == c and r["variant"] == "default" and r["design"] == "default"
+    groups = [(c, "default", "") for c in ALL_CONTROLLERS] + [("nnsmc", "tuned", MODEL_TARGET)]
+    for c, design, variant in groups:
+        base = variant or "default"
+        prefix = f"{variant}-" if variant else ""
+        row = [cell(next((r for r in records if r["controller"] == c and r["variant"] == base and r["design"] == design
                           and r["scenario"] == "matched" and r["mass_scale"] == 1.2 and r["plant"] == "analytic"), None))]
         for n in names:
-            row.append(cell(next((r for r in records if r["controller"] == c and r["variant"] == f"fault-{n}"), None)))
-        rows.append([c, *row])
+            row.append(cell(next((r for r in records if r["controller"] == c and r["variant"] == f"{prefix}fault-{n}"),
+                                 None)))
+        if not variant or any(x != "n/a" for x in row):
+            rows.append([group_label(c, design, base), *row])
     return "\n".join(lines + md.table(("controller", "no fault", *names), rows))
 
 
@@ -266,8 +297,11 @@ def claims_table(claims: list) -> list[str]:
         alt = f"; on the default designs: {other}" if other is not None and other != c.verdict else ""
         return f"**{c.verdict}**{held}{alt}"
 
-    return md.table(("#", "claim", "verdict (sub-parts that hold)", "margin to flipping", "how it was judged"),
-                    ([c.id, c.text, verdict(c), claims_mod.margin_text(c.margin), c.rule] for c in claims))
+    n = next((c.sensitivity["designs"] for c in claims if c.sensitivity), None)
+    return md.table(("#", "claim", "verdict on the fair designs (sub-parts that hold)", "margin to flipping",
+                     f"over {n} admissible designs" if n else "over a family of designs", "how it was judged"),
+                    ([c.id, c.text, verdict(c), claims_mod.margin_text(c.margin), sensitivity_text(c.sensitivity),
+                      c.rule] for c in claims))
 
 
 def write_report(out: Path, records: list[dict], claims: list, figs: list[tuple[str, str]], diffs: list[dict],
@@ -363,10 +397,12 @@ def make_videos(out: Path, records: list[dict], workers: int) -> list[tuple[str,
 def reproduce(out: str | Path = "renders/paper", workers: int | None = None, duration: float = 20.0,
               progress: bool = True, specs: list[RunSpec] | None = None, overwrite: bool = False,
               videos: bool = True, seed: int = 0, robustness: bool = True,
-              family: tuple[str, ...] | None = None) -> dict[str, Any]:
+              family: tuple[str, ...] | None = None, sensitivity: int = N_DESIGNS) -> dict[str, Any]:
     """Run the whole reproduction and write its files into ``out``.
 
     ``family``: the systems of the family section (default every one, :data:`nnsmc.systems.SYSTEMS`).
+    ``sensitivity``: the number of admissible designs each verdict is judged again on
+    (:mod:`nnsmc.report.sensitivity`; 0 leaves it out).
     Returns the run records (without trajectories), the claims, the elapsed time,
     the figures, the videos and ``video_error`` (why videos are missing, or None).
     """
@@ -380,6 +416,14 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     yd = resolve().run["yd"].value
     claims = claims_mod.judge(records)
     figs = make_figures(records, out, yd)
+    if sensitivity:
+        sens = run_family([c.verdict for c in claims], sensitivity, workers, duration, seed, progress)
+        for c, s in zip(claims, sens["claims"]):
+            c.sensitivity = s
+        outputs.write_json(out / "sensitivity.json", sens)
+        figures.sensitivity_strip(out / "figures" / "sensitivity.png", claims, sens)
+        figs.append(("figures/sensitivity.png", f"Each claim's verdict over {len(sens['designs'])} admissible designs "
+                                                "and tunings (analytic plant), with its deciding parameter"))
     diffs = plant_differences(records)
     pairs = [(f"{d['controller']} {d['scenario']} x{d['mass_scale']:g}", d["_t"], d["_d"]) for d in diffs
              if d["design"] == "default" and d["variant"] == "default" and d["mass_scale"] == 1.2]

@@ -12,6 +12,7 @@ import numpy as np
 from ..config import resolve
 from ..runner import run
 from ..surface import Surface
+from . import claims as claims_mod
 
 PAPER_CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc")
 BASELINES = ("lqr", "stsmc")
@@ -55,7 +56,16 @@ def run_matrix() -> list[RunSpec]:
     # Faults (robustness table): every controller, analytic plant, matched scenario, mass x1.2.
     specs += [RunSpec(c, "analytic", "matched", 1.2, variant=f"fault-{name}", sets=sets)
               for name, (sets, _) in FAULTS.items() for c in ALL_CONTROLLERS]
+    # NNSMC as the paper implies it (Fig. 14): its tuned network learns the nominal model's ueq (docs/fairness.md §6).
+    specs += [RunSpec("nnsmc", p, s, ms, design="tuned", variant=MODEL_TARGET, sets=MODEL_TARGET_SETS)
+              for s in SCENARIOS for ms in MASS_SCALES for p in PLANTS]
+    specs += [RunSpec("nnsmc", "analytic", "matched", 1.2, design="tuned", variant=f"{MODEL_TARGET}-fault-{name}",
+                      sets=MODEL_TARGET_SETS + sets) for name, (sets, _) in FAULTS.items()]
     return specs
+
+
+MODEL_TARGET = claims_mod.MODEL_TARGET  # the NNSMC variant whose network learns eq. 8 on the nominal model
+MODEL_TARGET_SETS: tuple[tuple[str, Any], ...] = (("target", "model"),)
 
 
 # Fault presets of the robustness table: (parameters, description).  Chosen, not from the paper.
@@ -167,6 +177,8 @@ def execute(spec: RunSpec, out_dir: str | None = None, duration: float = 20.0, s
         mask = result.t >= (t_reach if t_reach is not None else math.inf)  # the sliding phase only
         record["ueq_nn_rel_err"] = _rel_rms(result.column("ueq_nn"), ueq_true, mask)
         record["ueq_nominal_rel_err"] = _rel_rms(result.column("ueq"), ueq_true, mask)
+        # what the model-target variant learns: the nominal model's ueq
+        record["ueq_nn_vs_model_rel_err"] = _rel_rms(result.column("ueq_nn"), result.column("ueq"), mask)
         extra = {"ueq_true": ueq_true}
     else:
         extra = {}
