@@ -53,13 +53,16 @@ def _e(text: Any) -> str:
 
 def _claims(claims: Sequence[dict[str, Any]]) -> list[str]:
     from .claims import margin_text
+    from .sensitivity import sensitivity_text
 
     rows = ["<table class=\"claims\">",
-            "<tr><th>#</th><th>claim</th><th>verdict</th><th>margin to flipping</th><th>how it was judged</th></tr>"]
+            "<tr><th>#</th><th>claim</th><th>verdict on the fair designs</th><th>margin to flipping</th>"
+            "<th>over a family of admissible designs</th><th>how it was judged</th></tr>"]
     for c in claims:
         held = f" ({', '.join(c.get('holding') or [])})" if c["verdict"] == "partly" and c.get("holding") else ""
+        family = sensitivity_text(c.get("sensitivity") or {}).replace("**", "")
         rows.append(f"<tr><td>{_e(c['id'])}</td><td>{_e(c['claim'])}</td><td class=\"verdict\">{_e(c['verdict'] + held)}</td>"
-                    f"<td>{_e(margin_text(c.get('margin') or {}))}</td><td>{_e(c['rule'])}</td></tr>")
+                    f"<td>{_e(margin_text(c.get('margin') or {}))}</td><td>{_e(family)}</td><td>{_e(c['rule'])}</td></tr>")
     rows.append("</table>")
     return rows
 
