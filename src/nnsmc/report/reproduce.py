@@ -4,7 +4,6 @@ and REPORT.html (:mod:`.html`)."""
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from functools import partial
@@ -25,7 +24,7 @@ from . import figures
 from . import markdown as md
 from .html import write_html
 from .sensitivity import N_DESIGNS, run_family, sensitivity_text
-from .runs import ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, execute, run_matrix
+from .runs import ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, execute, run_jobs, run_matrix
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
@@ -38,23 +37,7 @@ def _worker(args: tuple[RunSpec, str, float, int]) -> dict[str, Any]:
 def run_all(specs: list[RunSpec], out: Path, duration: float, workers: int, progress: bool = True,
             seed: int = 0) -> list[dict]:
     """Run every spec, in parallel processes (each owns its MuJoCo callbacks)."""
-    from tqdm import tqdm
-
-    jobs = [(s, str(out), duration, seed) for s in specs]
-    records: list[dict] = []
-    bar = tqdm(total=len(jobs), desc="reproduce", unit="run", disable=not progress, dynamic_ncols=True)
-    try:
-        if workers <= 1:
-            for job in jobs:
-                records.append(_worker(job))
-                bar.update()
-        else:
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for rec in pool.imap_unordered(_worker, jobs):
-                    records.append(rec)
-                    bar.update()
-    finally:
-        bar.close()
+    records = run_jobs(_worker, [(s, str(out), duration, seed) for s in specs], workers, progress, "reproduce")
     order = {s.run_id: i for i, s in enumerate(specs)}
     return sorted(records, key=lambda r: order[r["run_id"]])
 

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -80,6 +81,29 @@ FAULTS: dict[str, tuple[tuple[tuple[str, Any], ...], str]] = {
     "push-bob": ((("push_force", 20.0), ("push_time", 10.0), ("push_duration", 0.05), ("push_at", "bob")),
                  "push of 20 N for 0.05 s on the bob at t = 10 s"),
 }
+
+
+def run_jobs(worker: Callable[[Any], dict], jobs: list, workers: int, progress: bool, desc: str,
+             chunksize: int = 1) -> list[dict]:
+    """``worker(job)`` of every job, in ``workers`` spawned processes (each owns its MuJoCo
+    callbacks) or in this one, with a progress bar; the results in the order they finish."""
+    from tqdm import tqdm
+
+    records: list[dict] = []
+    bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress, dynamic_ncols=True)
+    try:
+        if workers <= 1:
+            for job in jobs:
+                records.append(worker(job))
+                bar.update()
+        else:
+            with mp.get_context("spawn").Pool(workers) as pool:
+                for rec in pool.imap_unordered(worker, jobs, chunksize=chunksize):
+                    records.append(rec)
+                    bar.update()
+    finally:
+        bar.close()
+    return records
 
 
 def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:

@@ -23,7 +23,6 @@ the designs that flip from those that keep it (:func:`deciding_factor`).
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +31,7 @@ import numpy as np
 from ..config import resolve
 from ..surface import Surface, admissibility
 from . import claims as claims_mod
-from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, execute
+from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, execute, run_jobs
 
 N_DESIGNS = 32  # chosen: issue 13's floor, a power of two for the Sobol sequence
 SEED = 0  # chosen: the Sobol scrambling seed
@@ -195,25 +194,9 @@ def analyse(verdicts: list[list[str]], designs: list[Design], reference: list[st
 def run_family(reference: list[str], n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
                seed: int = 0, progress: bool = True) -> dict[str, Any]:
     """Draw the family, run every design's cases and judge them: ``{"designs", "verdicts", "claims"}``."""
-    from tqdm import tqdm
-
     designs = family(n)
-    specs = [s for d in designs for s in design_specs(d)]
-    jobs = [(s, duration, seed) for s in specs]
-    records: list[dict] = []
-    bar = tqdm(total=len(jobs), desc="sensitivity", unit="run", disable=not progress, dynamic_ncols=True)
-    try:
-        if workers <= 1:
-            for job in jobs:
-                records.append(_worker(job))
-                bar.update()
-        else:
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for rec in pool.imap_unordered(_worker, jobs, chunksize=4):
-                    records.append(rec)
-                    bar.update()
-    finally:
-        bar.close()
+    jobs = [(s, duration, seed) for d in designs for s in design_specs(d)]
+    records = run_jobs(_worker, jobs, workers, progress, "sensitivity", chunksize=4)
     by_design: dict[str, list[dict]] = {}
     for r in records:
         by_design.setdefault(r["variant"][:7], []).append(r)
