@@ -423,3 +423,20 @@ def test_plot_with_a_window_reaching_1e308_is_drawn_not_an_internal_error(run_cl
     assert run_cli("run", "--controller", "smc-sat", "--duration", "0.1", "--out", str(tmp_path / "a"))[0] == 0
     status, out, err = run_cli("plot", str(tmp_path / "a"), "--window=-1,1e308", "--out", str(tmp_path / "p.png"))
     assert status == 0 and err == "" and (tmp_path / "p.png").is_file(), err
+
+
+def test_a_spool_file_that_finds_the_disk_full_is_a_refusal_not_a_crash(monkeypatch):
+    # the spool's blocks are reserved when it is made: a mapped page on a full disk would be a SIGBUS
+    import errno
+
+    from nnsmc import resources, runner
+    from nnsmc.errors import InputError
+
+    _spooled(monkeypatch)
+
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(resources.os, "posix_fallocate", full)
+    with pytest.raises(InputError, match=r"MiB on disk at .* for its trajectory \(3,002 rows x 9 columns\)"):
+        runner.run(resolve(controller="smc-sat", run_values={"duration": "3"}))

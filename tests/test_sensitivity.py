@@ -53,7 +53,10 @@ def test_the_deciding_factor_is_the_one_that_separates_the_flips():
     flipped = [f["eta"] < 0.8 for f in factors]  # the low reaching gains flip
     d = sens.deciding_factor(factors, flipped)
     assert d["parameter"] == "eta" and d["flips_when"] == "low" and d["explained"] == d["designs"] == 20
-    assert 0.75 <= d["threshold"] < 0.8
+    assert 0.75 <= d["threshold"] < 0.8 and d["baseline"] == 14 and not d["weak"]
+    one = sens.deciding_factor(factors, [i == 3 for i in range(20)])  # a lone flip: any extreme draw "explains" it
+    assert one["baseline"] == 19 and one["weak"] and "weak: 19 by the majority alone" in sens.sensitivity_text(
+        {"designs": 20, "counts": {"holds": 19, "partly": 1}, "depends_on_the_design": True, "deciding": one})
     flipped[-1] = True  # one flip the rule cannot explain
     d = sens.deciding_factor(factors, flipped)
     assert d["parameter"] == "eta" and d["explained"] == 19
@@ -71,6 +74,13 @@ def test_counts_and_flips_against_the_fair_designs_verdicts(designs):
     assert claim.reported == "depends on the design" and claim.as_json()["reported"] == "depends on the design"
     assert "depends on the design" in sens.sensitivity_text(out[1])
     assert sens.sensitivity_text(out[0]).startswith(f"the same over {len(designs)} designs")
+    # a verdict with its reason ("not judged: unequal reaching authority ...") is counted by its word
+    odd = sens.analyse([["not judged: unequal reaching authority {...}"]] + [["holds"]] * 3, designs[:4], ["holds"])
+    assert odd[0]["counts"] == {"holds": 3, "not judged": 1}
+    nodes = {"designs": 32, "counts": {"partly": 30, "holds": 2}, "depends_on_the_design": True,
+             "deciding": {"parameter": "rbf_nodes", "flips_when": "high", "threshold": 0.0, "explained": 32,
+                          "designs": 32, "baseline": 30, "weak": False}}
+    assert "offset > +0" in sens.sensitivity_text(nodes)  # an integer offset, not a multiple
 
 
 def test_one_design_is_judged_by_the_claims_own_rules(designs):

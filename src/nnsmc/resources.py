@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import resource
 import shutil
@@ -109,8 +110,15 @@ def trajectory_buffer(n_rows: int, width: int, spool_dir: str | Path | None = No
     if where is None:
         return np.empty((n_rows, width))
     fh = tempfile.TemporaryFile(dir=where, prefix=".nnsmc-trajectory-")
+    size = 8 * n_rows * width
     try:
-        fh.truncate(8 * n_rows * width)  # sparse: the disk fills as the rows are written
+        try:  # reserve the blocks now: a full disk is a refusal here, not a SIGBUS on a mapped page later
+            os.posix_fallocate(fh.fileno(), 0, size)
+        except OSError as exc:
+            if exc.errno == errno.ENOSPC:
+                raise InputError(f"{what} needs about {size / 2**20:,.0f} MiB on disk at {where} for its trajectory "
+                                 f"({n_rows:,} rows x {width} columns), and they are not free") from None
+            fh.truncate(size)  # a file system without fallocate: sparse, filled as the rows are written
         return np.memmap(fh, dtype=float, mode="r+", shape=(n_rows, width))
     finally:
         fh.close()  # the map holds the file

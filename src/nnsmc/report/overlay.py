@@ -116,8 +116,7 @@ def overlay(series: Sequence[Series], columns: Sequence[str], window: tuple[floa
         times = np.concatenate([s.column("t") for s in series]) if series else np.zeros(0)
         times = times[np.isfinite(times)]
         lo, hi = (max(window[0], times.min()), min(window[1], times.max())) if times.size else window
-        if lo < hi:
-            axes[-1].set_xlim(lo, hi)
+        axes[-1].set_xlim(*((lo, hi) if lo < hi else window))
     axes[-1].set_xlabel(axis_label("t"))
     axes[0].legend(fontsize=7, ncol=2 if len(series) > LEGEND_ROWS else 1)
     if title:

@@ -70,7 +70,8 @@ def _unit_to_factor(name: str, u: float) -> float:
 
 
 def _clip(controller: str, name: str, value: float) -> float:
-    """Keep a scaled value inside the controller's tuning range (``TUNE``), where it declares one."""
+    """Keep a node count inside the controller's tuning range (``TUNE``); the continuous factors
+    are not clipped, so that each scales both networks alike on both sides."""
     from ..controllers import controller_class
 
     t = getattr(controller_class(controller), "TUNE", {}).get(name)
@@ -88,16 +89,16 @@ def design_sets(factors: dict[str, float]) -> dict[str, dict[str, str]] | None:
         if "eta" in g:
             v["eta"] = g["eta"] * factors["eta"]
         if c == "iansmc":
-            v["eta1"] = _clip(c, "eta1", g["eta1"] * factors["eta1"])
+            v["eta1"] = g["eta1"] * factors["eta1"]
             v["rbf_nodes"] = _clip(c, "rbf_nodes", g["rbf_nodes"] + factors["rbf_nodes"])
-            v["rbf_span"] = _clip(c, "rbf_span", g["rbf_span"] * factors["rbf_span"])
-            v["rbf_width"] = _clip(c, "rbf_width", g["rbf_width"] * factors["rbf_width"])
+            v["rbf_span"] = g["rbf_span"] * factors["rbf_span"]
+            v["rbf_width"] = g["rbf_width"] * factors["rbf_width"]
         if c == "nnsmc":
-            v["gamma"] = _clip(c, "gamma", g["gamma"] * factors["gamma"])
+            v["gamma"] = g["gamma"] * factors["gamma"]
             v["rbf_per_dim"] = _clip(c, "rbf_per_dim", g["rbf_per_dim"] + factors["rbf_nodes"])
             for s in NN_SPANS:
-                v[s] = _clip(c, s, g[s] * factors["rbf_span"])
-            v["rbf_width"] = _clip(c, "rbf_width", g["rbf_width"] * factors["rbf_width"])
+                v[s] = g[s] * factors["rbf_span"]
+            v["rbf_width"] = g["rbf_width"] * factors["rbf_width"]
         out[c] = {k: (str(int(x)) if k in ("rbf_nodes", "rbf_per_dim") else repr(float(x))) for k, x in v.items()}
     cfg = resolve(controller="smc", sets=out["smc"])
     surf = Surface.from_params(cfg.controller_params())
@@ -130,7 +131,7 @@ def family(n: int = N_DESIGNS, seed: int = SEED) -> list[Design]:
 def design_specs(d: Design) -> list[RunSpec]:
     """The claims' cases for one design, on the analytic plant: the paper's controllers in every
     scenario and mass, and the NN controllers with the printed sign(S) (claim 4)."""
-    tag = f"sens{d.index:03d}"
+    tag = f"sens{d.index:04d}"
 
     def sets(c: str, *extra: tuple[str, str]) -> tuple[tuple[str, Any], ...]:
         return tuple(sorted(d.sets[c].items())) + extra
@@ -173,6 +174,11 @@ def deciding_factor(factors: list[dict[str, float]], flipped: list[bool]) -> dic
                 if best is None or explained > best["explained"]:
                     best = {"parameter": name, "flips_when": side, "threshold": float(th), "explained": explained,
                             "designs": len(xs)}
+    if best is not None:
+        # "nothing flips" (or "everything flips") already explains the larger group: a rule that beats
+        # it by at most one design ties the flips to an extreme draw, not to the parameter
+        best["baseline"] = max(sum(flipped), len(flipped) - sum(flipped))
+        best["weak"] = best["explained"] - best["baseline"] <= 1
     return best
 
 
@@ -181,7 +187,7 @@ def analyse(verdicts: list[list[str]], designs: list[Design], reference: list[st
     (the fair designs' verdicts), and the deciding factor."""
     out = []
     for i, ref in enumerate(reference):
-        vs = [v[i] for v in verdicts]
+        vs = [v[i].split(":")[0] for v in verdicts]  # "not judged: unequal ..." counts as "not judged"
         counts = {k: vs.count(k) for k in claims_mod.VERDICTS if vs.count(k)}
         flipped = [v != ref for v in vs]
         flips = any(flipped)
@@ -199,8 +205,8 @@ def run_family(reference: list[str], n: int = N_DESIGNS, workers: int = 1, durat
     records = run_jobs(_worker, jobs, workers, progress, "sensitivity", chunksize=4)
     by_design: dict[str, list[dict]] = {}
     for r in records:
-        by_design.setdefault(r["variant"][:7], []).append(r)
-    verdicts = [judge_design(by_design[f"sens{d.index:03d}"]) for d in designs]
+        by_design.setdefault(r["variant"].split("-")[0], []).append(r)  # "sens0012" of "sens0012-printed-switching"
+    verdicts = [judge_design(by_design[f"sens{d.index:04d}"]) for d in designs]
     return {"designs": [{"index": d.index, "factors": d.factors, "sets": d.sets} for d in designs],
             "verdicts": verdicts, "claims": analyse(verdicts, designs, reference),
             "factors": {k: {"range": list(v), "kind": "integer offset" if k in INTEGER_FACTORS else "factor (log-uniform)",
@@ -217,6 +223,8 @@ def sensitivity_text(s: dict[str, Any] | None) -> str:
         return f"the same over {s['designs']} designs ({counts})"
     d = s["deciding"]
     rule = "<=" if d["flips_when"] == "low" else ">"
+    where = (f"offset {rule} {d['threshold']:+.0f}" if d["parameter"] in INTEGER_FACTORS
+             else f"{rule} x{d['threshold']:.3g} of the fair design's")
+    weak = f", weak: {d['baseline']} by the majority alone" if d.get("weak") else ""
     return (f"**depends on the design**: {counts} of {s['designs']}; deciding: {d['parameter']} "
-            f"(flips when {rule} x{d['threshold']:.3g} of the fair design's: {d['explained']}/{d['designs']} designs "
-            "explained)")
+            f"(flips when {where}: {d['explained']}/{d['designs']} designs explained{weak})")
