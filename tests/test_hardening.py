@@ -440,3 +440,18 @@ def test_a_spool_file_that_finds_the_disk_full_is_a_refusal_not_a_crash(monkeypa
     monkeypatch.setattr(resources.os, "posix_fallocate", full)
     with pytest.raises(InputError, match=r"MiB on disk at .* for its trajectory \(3,002 rows x 9 columns\)"):
         runner.run(resolve(controller="smc-sat", run_values={"duration": "3"}))
+
+
+def test_preflight_counts_the_end_stop_contact_log_and_its_copy(monkeypatch):
+    # MuJoCo's end stops add a contact log and a copy of the trajectory with its two columns after
+    # the run: a disk that holds the trajectory alone must refuse such a run before it, not after
+    from nnsmc import resources
+    from nnsmc.errors import InputError
+    from nnsmc.runner import preflight
+
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**20)
+    monkeypatch.setattr(resources, "_disk_free", lambda d: 10 * 2**20)  # 100 k rows x 9 columns: 6.9 MiB
+    run_values = {"duration": "100"}
+    preflight(resolve(plant="mujoco", controller="smc-sat", run_values=run_values))
+    with pytest.raises(InputError, match="100,002 rows x 22 columns"):
+        preflight(resolve(plant="mujoco", controller="smc-sat", run_values=run_values, sets={"end_stops": "1"}))

@@ -331,6 +331,8 @@ def preflight(cfg: RunConfig, runs: int = 1, spool_dir: str | None = None) -> Co
     controller = make_controller(cfg)
     make_plant(cfg).close()  # a MuJoCo model compiles in milliseconds
     width = len(BASE_COLUMNS) + len(controller.signal_names) + len(fault_columns(cfg.faults_obj()))
+    if cfg.plant == "mujoco" and cfg.mujoco_values().get("end_stops"):
+        width = 2 * width + 4  # the contact log (2 columns) and the trajectory again with it (MujocoPlant.annotate)
     check_trajectory_fits(runs * (cfg.n_steps + 2), width, spool_dir=spool_dir)
     return controller
 

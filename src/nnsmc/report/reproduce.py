@@ -84,9 +84,10 @@ def figure_plan(records: list[dict], yd: float) -> list[tuple[str, str, Callable
             add(f"{fig_y}c_position_error_{scen}_every_controller.png",
                 f"Fig. {int(fig_y[3:])} with every controller (beyond the paper), last {figures.LATE_WINDOW:g} s in millimetres",
                 partial(figures.late_error_figure, every,
-                        f"Position error {what}, every controller, last {figures.LATE_WINDOW:g} s (MuJoCo)", yd), every)
+                        f"Position error, every controller, {scen} scenario, last {figures.LATE_WINDOW:g} s (MuJoCo)", yd),
+                every)
             add(f"{fig_th}c_angle_{scen}_every_controller.png", f"Fig. {int(fig_th[3:])} with every controller (beyond the paper)",
-                partial(figures.compare_figure, every, "theta", f"Angle theta {what}, every controller (MuJoCo)",
+                partial(figures.compare_figure, every, "theta", f"Angle theta, every controller, {scen} scenario (MuJoCo)",
                         "theta [rad]"), every)
     for name, ctrl, scen, cap in (("fig10_force_smc_sat_none.png", "smc-sat", "none", "Fig. 10: force u of SMC with saturation, no perturbation"),
                                   ("fig10b_force_smc_sign_none.png", "smc", "none", "Fig. 10 (sign): force u of SMC with sign(S): chattering"),
