@@ -140,3 +140,39 @@ def test_margins_are_signed_towards_the_verdict():
     assert m["threshold"] == 0.05 and m["absolute"] == pytest.approx(0.05 - m["value"]) and m["absolute"] > 0
     for c in claims.values():
         assert c.margin and c.margin["relative"] is None or c.margin["relative"] > 0  # every claim holds here
+
+
+def test_ties_are_resolved_by_a_bootstrap_over_paired_randomised_plants():
+    import math
+
+    import numpy as np
+
+    from nnsmc.report.claims import RESOLUTION_K, resolution
+
+    rng = np.random.default_rng(3)
+    d = rng.normal(0.01, 0.002, 16)
+    recs = [{"controller": c, "plant": "analytic", "scenario": "matched", "mass_scale": 1.0 + i / 100,
+             "variant": f"spread{i:03d}", "v": float(x) if c == "a" else 0.0} for i, x in enumerate(d) for c in "ab"]
+    got = resolution(recs, "a", "b", lambda r: r["v"])
+    se = float(np.std(d, ddof=1)) / math.sqrt(len(d))
+    assert abs(got - RESOLUTION_K * se) < 0.1 * RESOLUTION_K * se  # the bootstrap's SE is the textbook one, nearly
+    assert got == resolution(recs, "a", "b", lambda r: r["v"])  # seeded: the same records, the same resolution
+    # paired: a difference common to every plant is no spread at all
+    shifted = [{**r, "v": r["v"] + (5.0 if r["controller"] == "a" else 0.0) + 0.3 * r["mass_scale"]} for r in recs]
+    assert math.isclose(resolution(shifted, "a", "b", lambda r: r["v"]), got, rel_tol=1e-9)
+
+
+def test_the_spread_is_the_fair_designs_on_cases_paired_across_controllers():
+    from nnsmc.report import claims as claims_mod
+    from nnsmc.report.runs import PAPER_CONTROLLERS, SPREAD_CASES, spread_specs
+
+    specs = spread_specs()
+    assert len(specs) == SPREAD_CASES * len(PAPER_CONTROLLERS) * 2 and len({s.run_id for s in specs}) == len(specs)
+    for s in specs:
+        assert s.plant == "analytic" and s.design == claims_mod.FAIR_DESIGN.get(s.controller, "default")
+        assert 0.8 <= s.mass_scale <= 1.2 and s.scenario in ("matched", "unmatched")
+    by_case = {}
+    for s in specs:
+        by_case.setdefault(s.variant, set()).add((s.mass_scale, s.sets))
+    assert len(by_case) == SPREAD_CASES and all(len(v) == 1 for v in by_case.values())  # one plant per case
+    assert len({next(iter(v)) for v in by_case.values()}) == SPREAD_CASES  # and the cases differ

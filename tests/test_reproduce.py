@@ -68,4 +68,7 @@ def test_readme_claims_table_matches_a_fresh_reproduction(tmp_path):
         assert ("depends on the design" in row) == s["depends_on_the_design"], row
         if s["depends_on_the_design"]:
             assert f"deciding: {s['deciding']['parameter']}" in row, row
+    for c in res["claims"]:  # ties resolved over the randomised plants of the fair designs
+        if c["id"] in (2, 3, 6):
+            assert c["numbers"]["resolution_from"].startswith("16 randomised plants"), c["numbers"]
     assert (tmp_path / "r" / "sensitivity.json").is_file() and (tmp_path / "r" / "figures" / "sensitivity.png").is_file()

@@ -9,7 +9,7 @@ import pytest
 from nnsmc.config import resolve
 from nnsmc.report import claims as claims_mod
 from nnsmc.report import sensitivity as sens
-from nnsmc.report.runs import reaching_authority
+from nnsmc.report.runs import execute_record, reaching_authority
 from nnsmc.surface import Surface, admissibility
 
 
@@ -87,7 +87,7 @@ def test_one_design_is_judged_by_the_claims_own_rules(designs):
     d = designs[0]
     specs = sens.design_specs(d)
     assert len(specs) == 4 * 3 * 2 + 4 and all(s.plant == "analytic" for s in specs)
-    records = [sens._worker((s, 20.0, 0)) for s in specs]
+    records = [execute_record((s, 20.0, 0)) for s in specs]
     assert not any(k.startswith("_") for r in records for k in r)  # no trajectory comes back from a worker
     verdicts = sens.judge_design(records)
     assert len(verdicts) == 6 and all(v in claims_mod.VERDICTS for v in verdicts), verdicts

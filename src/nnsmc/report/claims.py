@@ -27,8 +27,11 @@ ROUGHLY_REL = 0.30
 # Reaching authorities (docs/fairness.md §1) equal within this relative difference: one protocol.
 AUTHORITY_REL = 1e-6
 # A difference between two controllers smaller than RESOLUTION_K standard errors of their paired
-# differences over the cases (masses x scenarios, one plant: the two plants agree to 1e-12) is a tie.
+# differences is a tie: over randomised plants when the judgement has them (the `spread` records of
+# nnsmc.report.runs.spread_specs, a bootstrap), else over the cases (masses x scenarios, one plant:
+# the two plants agree to 1e-12).
 RESOLUTION_K = 2.0
+BOOTSTRAP = 2000  # chosen: resamples of the paired differences (seeded: the same records give the same resolution)
 FAIR_DESIGN = {"iansmc": "tuned", "nnsmc": "tuned"}  # the rest: default (docs/fairness.md)
 
 VERDICTS = ("holds", "partly", "does not hold", "not judged")
@@ -113,16 +116,25 @@ def protocol(records: list[dict], controllers: Iterable[str] = ("smc", "smc-sat"
 
 
 def resolution(records: list[dict], a: str, b: str, number: Any) -> float | None:
-    """``RESOLUTION_K`` standard errors of the paired difference ``number(a) - number(b)`` over the
-    cases both controllers ran (one plant): below it, the two are tied."""
+    """``RESOLUTION_K`` standard errors of the mean paired difference ``number(a) - number(b)`` over the
+    cases both controllers ran (one plant; a case is a scenario, a mass and a variant, so each
+    randomised plant of the spread is one): below it, the two are tied.  The standard error is the
+    spread of :data:`BOOTSTRAP` resampled means (seeded) when there are at least 8 cases, else the
+    textbook ``sd / sqrt(n)``."""
     def cases(c: str) -> dict[tuple, float]:
-        return {(r["scenario"], r["mass_scale"]): number(r) for r in records if r["controller"] == c
+        return {(r["scenario"], r["mass_scale"], r.get("variant")): number(r) for r in records if r["controller"] == c
                 and r["plant"] == "analytic" and number(r) is not None}
 
     ca, cb = cases(a), cases(b)
     d = [ca[k] - cb[k] for k in ca if k in cb]
     if len(d) < 2:
         return None
+    if len(d) >= 8:
+        import numpy as np
+
+        rng = np.random.default_rng(0)
+        means = np.asarray(d)[rng.integers(0, len(d), size=(BOOTSTRAP, len(d)))].mean(axis=1)
+        return RESOLUTION_K * float(np.std(means, ddof=1))
     mean = sum(d) / len(d)
     sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1))
     return RESOLUTION_K * sd / math.sqrt(len(d))
@@ -149,7 +161,7 @@ def _verdict(parts: list[bool] | dict[str, bool]) -> str:
     return "partly" if any(parts) else "does not hold"
 
 
-def judge(records: list[dict]) -> list[Claim]:
+def judge(records: list[dict], spread: list[dict] | None = None) -> list[Claim]:
     """Verdicts of the six claims from the reproduction's run records, under the fair protocol.
 
     A record has ``controller``, ``plant``, ``scenario``, ``mass_scale``, ``design``,
@@ -159,18 +171,25 @@ def judge(records: list[dict]) -> list[Claim]:
     (:func:`nnsmc.report.runs.predicted_offset`) and, for nnsmc, ``ueq_nn_rel_err``.
     The claims are judged on :func:`fair_records`; the claims that compare controllers
     (2, 3, 5, 6) are "not judged" when their reaching authorities differ (:func:`protocol`).
+    ``spread``: the fair designs on randomised plants (:func:`nnsmc.report.runs.spread_specs`); the
+    resolutions of ties come from them when given, else from the cases of ``records``.
     """
     fair, complete = fair_records(records)
-    claims = _judge(fair, records, complete, enforce=True)
+    claims = _judge(fair, records, complete, enforce=True, spread=spread)
     if complete:  # the same rules on the default designs (IANSMC's halved eta): how much the verdicts owe the design
         default = [r for r in records if r.get("variant", "default") == "default" and r.get("design") == "default"]
-        for c, d in zip(claims, _judge(default, records, False, enforce=False)):
+        for c, d in zip(claims, _judge(default, records, False, enforce=False, spread=spread)):
             c.numbers["verdict_on_default_designs"] = d.verdict
     return claims
 
 
-def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool) -> list[Claim]:
+def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool,
+           spread: list[dict] | None = None) -> list[Claim]:
     proto = protocol(fair)
+
+    def noise(scenarios: tuple[str, ...], judged: list[dict]) -> list[dict]:
+        """The records a resolution is drawn from: the randomised plants of these scenarios, else ``judged``."""
+        return [r for r in spread if r["scenario"] in scenarios] if spread else judged
     proto["fair_designs"] = complete
     unequal = enforce and not proto["equal"]
     why = f"not judged: unequal reaching authority {proto['authority']} (docs/fairness.md)"
@@ -216,7 +235,7 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
     nn_best = min((v for v in (m_late["iansmc"], m_late["nnsmc"]) if v is not None), default=None)
     smc_worst = max((v for v in (m_late["smc"], m_late["smc-sat"]) if v is not None), default=None)
     degrades = nn_best is not None and smc_worst is not None and smc_worst >= DEGRADE_FACTOR * nn_best
-    res2 = resolution(matched, "iansmc", "nnsmc", late_of)
+    res2 = resolution(noise(("matched",), matched), "iansmc", "nnsmc", late_of)
     gap2 = None if m_late["iansmc"] is None or m_late["nnsmc"] is None else m_late["nnsmc"] - m_late["iansmc"]
     ians_better = gap2 is not None and res2 is not None and gap2 > res2
     # the second half must lie in the sliding phase for the late error to be a post-reaching number
@@ -247,7 +266,8 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
     others = {c: _mean([late_of(r) for r in unm if r["controller"] == c]) for c in ("smc", "smc-sat", "nnsmc")}
     best_other = min((v for v in others.values() if v is not None), default=None)
     ians_mean = _mean([late_of(r) for r in rs])
-    res3 = resolution(unm, "iansmc", min(others, key=lambda c: others[c] if others[c] is not None else math.inf), late_of)
+    res3 = resolution(noise(("unmatched",), unm), "iansmc",
+                      min(others, key=lambda c: others[c] if others[c] is not None else math.inf), late_of)
     not_worse = ians_mean is not None and best_other is not None and res3 is not None and ians_mean - best_other <= res3
     parts = {"IANSMC converges": conv, f"its late error <= {REJECTED_Y} m": rejected,
              "no worse than the others": not_worse}
@@ -324,7 +344,7 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
         return float("inf") if any(comp(r) is None for r in rs) else _mean([comp(r) for r in rs])
 
     scores = {c: score(c) for c in ctrls}
-    res6 = {c: resolution(pert, "iansmc", c, comp) for c in ctrls if c != "iansmc"}
+    res6 = {c: resolution(noise(("matched", "unmatched"), pert), "iansmc", c, comp) for c in ctrls if c != "iansmc"}
     gaps = {c: (None if scores[c] is None or scores["iansmc"] is None else scores[c] - scores["iansmc"]) for c in res6}
     beats = {c: gaps[c] is not None and res6[c] is not None and gaps[c] > res6[c] for c in res6}
     ties = [c for c in res6 if gaps[c] is not None and res6[c] is not None and abs(gaps[c]) <= res6[c]]
@@ -341,4 +361,7 @@ def _judge(fair: list[dict], records: list[dict], complete: bool, enforce: bool)
     ))
     for c in claims:
         c.numbers["protocol"] = proto
+        if c.id in (2, 3, 6):
+            c.numbers["resolution_from"] = (f"{len({r['variant'] for r in spread})} randomised plants per controller "
+                                            "and scenario (bootstrap)" if spread else "the cases of the run matrix")
     return claims

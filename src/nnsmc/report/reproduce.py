@@ -24,7 +24,8 @@ from . import figures
 from . import markdown as md
 from .html import write_html
 from .sensitivity import N_DESIGNS, run_family, sensitivity_text
-from .runs import ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, execute, run_jobs, run_matrix
+from .runs import (ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, execute, execute_record, run_jobs,
+                   run_matrix, spread_specs)
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
@@ -398,10 +399,13 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     specs = specs or run_matrix()
     records = run_all(specs, out, duration, workers, progress, seed)
     yd = resolve().run["yd"].value
-    claims = claims_mod.judge(records)
+    # the fair designs on randomised plants: the resolution of ties (claims 2, 3, 6)
+    spread = run_jobs(execute_record, [(s, duration, seed) for s in spread_specs()], workers, progress, "spread",
+                      chunksize=4)
+    claims = claims_mod.judge(records, spread)
     figs = make_figures(records, out, yd)
     if sensitivity:
-        sens = run_family([c.verdict for c in claims], sensitivity, workers, duration, seed, progress)
+        sens = run_family([c.verdict for c in claims], sensitivity, workers, duration, seed, progress, spread)
         for c, s in zip(claims, sens["claims"]):
             c.sensitivity = s
         outputs.write_json(out / "sensitivity.json", sens)

@@ -65,6 +65,30 @@ def run_matrix() -> list[RunSpec]:
     return specs
 
 
+SPREAD_CASES = 16  # chosen: randomised plants per controller and scenario for the resolution of ties
+SPREAD_SEED = 0
+
+
+def spread_specs(n: int = SPREAD_CASES, seed: int = SPREAD_SEED) -> list[RunSpec]:
+    """The fair designs (:data:`nnsmc.report.claims.FAIR_DESIGN`) on ``n`` randomised plants in the
+    perturbed scenarios, analytic plant: the spread the resolution of ties is drawn from.  Case
+    ``i`` is the same for every controller (paired): its true masses x ``U(0.8, 1.2)`` and its
+    disturbance phase ``U(0, 2 pi)``, from one seeded generator (all ``chosen``)."""
+    rng = np.random.default_rng(seed)
+    cases = [(round(float(rng.uniform(0.8, 1.2)), 12), float(rng.uniform(0.0, 2.0 * math.pi))) for _ in range(n)]
+    return [RunSpec(c, "analytic", s, ms, design=claims_mod.FAIR_DESIGN.get(c, "default"), variant=f"spread{i:03d}",
+                    sets=(("d2_phase", phase),))
+            for i, (ms, phase) in enumerate(cases) for c in PAPER_CONTROLLERS for s in ("matched", "unmatched")]
+
+
+def execute_record(args: tuple[RunSpec, float, int]) -> dict[str, Any]:
+    """:func:`execute` of ``(spec, duration, seed)`` without files, and without the trajectory (what a
+    worker sends back through the pipe)."""
+    spec, duration, seed = args
+    rec = execute(spec, None, duration, seed)
+    return {k: v for k, v in rec.items() if not k.startswith("_")}
+
+
 MODEL_TARGET = claims_mod.MODEL_TARGET  # the NNSMC variant whose network learns eq. 8 on the nominal model
 MODEL_TARGET_SETS: tuple[tuple[str, Any], ...] = (("target", "model"),)
 

@@ -31,7 +31,7 @@ import numpy as np
 from ..config import resolve
 from ..surface import Surface, admissibility
 from . import claims as claims_mod
-from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, execute, run_jobs
+from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, execute_record, run_jobs
 
 N_DESIGNS = 32  # chosen: issue 13's floor, a power of two for the Sobol sequence
 SEED = 0  # chosen: the Sobol scrambling seed
@@ -143,19 +143,14 @@ def design_specs(d: Design) -> list[RunSpec]:
     return specs
 
 
-def _worker(args: tuple[RunSpec, float, int]) -> dict[str, Any]:
-    spec, duration, seed = args
-    rec = execute(spec, None, duration, seed)
-    return {k: v for k, v in rec.items() if not k.startswith("_")}  # no trajectory back through the pipe
-
-
-def judge_design(records: list[dict]) -> list[str]:
-    """The six verdicts of one design's records, by the rules of :func:`nnsmc.report.claims.judge`."""
+def judge_design(records: list[dict], spread: list[dict] | None = None) -> list[str]:
+    """The six verdicts of one design's records, by the rules of :func:`nnsmc.report.claims.judge`
+    (with the fair designs' ``spread`` for the resolution of ties, as the main table)."""
     relabelled = []
     for r in records:
         printed = r["variant"].endswith("printed-switching")
         relabelled.append({**r, "design": "default", "variant": "printed-switching" if printed else "default"})
-    return [c.verdict for c in claims_mod.judge(relabelled)]
+    return [c.verdict for c in claims_mod.judge(relabelled, spread)]
 
 
 def deciding_factor(factors: list[dict[str, float]], flipped: list[bool]) -> dict[str, Any] | None:
@@ -198,15 +193,15 @@ def analyse(verdicts: list[list[str]], designs: list[Design], reference: list[st
 
 
 def run_family(reference: list[str], n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
-               seed: int = 0, progress: bool = True) -> dict[str, Any]:
+               seed: int = 0, progress: bool = True, spread: list[dict] | None = None) -> dict[str, Any]:
     """Draw the family, run every design's cases and judge them: ``{"designs", "verdicts", "claims"}``."""
     designs = family(n)
     jobs = [(s, duration, seed) for d in designs for s in design_specs(d)]
-    records = run_jobs(_worker, jobs, workers, progress, "sensitivity", chunksize=4)
+    records = run_jobs(execute_record, jobs, workers, progress, "sensitivity", chunksize=4)
     by_design: dict[str, list[dict]] = {}
     for r in records:
         by_design.setdefault(r["variant"].split("-")[0], []).append(r)  # "sens0012" of "sens0012-printed-switching"
-    verdicts = [judge_design(by_design[f"sens{d.index:04d}"]) for d in designs]
+    verdicts = [judge_design(by_design[f"sens{d.index:04d}"], spread) for d in designs]
     return {"designs": [{"index": d.index, "factors": d.factors, "sets": d.sets} for d in designs],
             "verdicts": verdicts, "claims": analyse(verdicts, designs, reference),
             "factors": {k: {"range": list(v), "kind": "integer offset" if k in INTEGER_FACTORS else "factor (log-uniform)",
