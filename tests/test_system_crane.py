@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import mujoco
 import mpmath
@@ -15,7 +14,8 @@ from nnsmc.errors import InputError
 from nnsmc.model import PlantConstants
 from nnsmc.systems import crane
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / crane.MODEL_FILE
+import system_checks as sc
+
 DEFAULT = crane.Params()
 OTHER = crane.Params(M=3.0, m=2.0, l=1.3, g=9.0)  # a load heavier relative to the trolley
 
@@ -50,32 +50,13 @@ def _derive(cart_pole: bool = False):
 SYMS, POSITIONS, M_SYM, H_SYM, E_SYM = _derive()
 
 
-def _parts(expr: sp.Expr) -> sp.Expr:
-    """Sum of the absolute values of the additive terms of ``expr``: the size its value can
-    lose to cancellation, the scale of a relative error."""
-    return sum((sp.Abs(t) for t in sp.Add.make_args(sp.expand(expr))), sp.Integer(0))
-
-
-_EVAL = sp.lambdify(SYMS, (M_SYM, H_SYM, H_SYM.applyfunc(_parts), E_SYM), modules="mpmath")
+_EVAL = sp.lambdify(SYMS, (M_SYM, H_SYM, H_SYM.applyfunc(sc.parts), E_SYM), modules="mpmath")
 _POS = sp.lambdify(SYMS, POSITIONS, modules="mpmath")
 
 
 def reference(p: crane.Params, x) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
     """``(M, h, |h| parts, E, (f1, f2, b1, b2), scale of each)`` from the sympy derivation at 40 digits."""
-    with mpmath.workdps(40):
-        args = [mpmath.mpf(v) for v in (p.M, p.m, p.l, p.g, x[0], x[1], x[2], x[3])]
-        Mq, h, hp, E = _EVAL(*args)
-        Mq, h, hp = mpmath.matrix(Mq), mpmath.matrix(h), mpmath.matrix(hp)
-        Minv = Mq**-1
-        f = Minv * (-h)
-        b = Minv * mpmath.matrix([1, 0])
-        absMinv = mpmath.matrix([[abs(Minv[i, j]) for j in range(2)] for i in range(2)])
-        fscale = absMinv * hp
-        to = lambda a: np.array([float(a[i]) for i in range(a.rows)])  # noqa: E731
-        Mf = np.array([[float(Mq[i, j]) for j in range(2)] for i in range(2)])
-        terms = np.array([float(f[0]), float(f[1]), float(b[0]), float(b[1])])
-        scale = np.array([float(fscale[0]), float(fscale[1]), abs(float(b[0])), abs(float(b[1]))])
-        return Mf, to(h), to(hp), float(E), terms, scale
+    return sc.mp_reference(_EVAL, (p.M, p.m, p.l, p.g, x[0], x[1], x[2], x[3]))
 
 
 def random_states(n: int, seed: int) -> np.ndarray:
@@ -146,21 +127,12 @@ def test_twin_body_positions_match_the_derivation():
 
 # --- the twin ---------------------------------------------------------------------------------
 def compile_twin(p: crane.Params) -> mujoco.MjModel:
-    spec = mujoco.MjSpec.from_file(str(MODEL))
-    crane.apply_params(spec, p)
-    return spec.compile()
+    return sc.compile_twin(crane, p)
 
 
 def test_twin_is_undamped_frictionless_rk4_with_one_motor():
     model = compile_twin(DEFAULT)
-    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and model.opt.timestep == 1e-3
-    assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
-    assert model.nv == 2 and model.nu == 1
-    assert np.all(model.dof_damping == 0) and np.all(model.dof_armature == 0) and np.all(model.dof_frictionloss == 0)
-    assert model.actuator_trnid[0, 0] == model.joint("slider").id and model.actuator_gear[0, 0] == 1.0
-    assert not model.actuator_ctrllimited[0]
-    assert model.jnt_qposadr[model.joint("slider").id] == crane.QPOS[0]
-    assert model.jnt_qposadr[model.joint("hinge").id] == crane.QPOS[1]
+    sc.assert_plain_twin(crane, model, "slider", "hinge")
     assert model.site("target") is not None and model.camera("track") is not None
 
 
@@ -169,11 +141,7 @@ def test_twin_mass_matrix_and_accelerations_match_the_closed_form(p):
     # nnsmc crosscheck's own check (nnsmc.crosscheck.dynamics_check): 100 random states and forces,
     # mj_fullM element by element and qacc relative to its terms, <= 1e-9.  Measured ~1e-11 (the
     # load's 1e-12 kg m^2 inertia is the only modelled difference).
-    from nnsmc.crosscheck import dynamics_check
-
-    d = dynamics_check(p, n=100, seed=5)
-    print(f"crane twin: mass matrix {d['mass_matrix_max_rel_err']:.2e}, accelerations {d['qacc_max_rel_err']:.2e}")
-    assert d["mass_matrix_max_rel_err"] <= 1e-9 and d["qacc_max_rel_err"] <= 1e-9, d
+    sc.assert_twin_dynamics(p, "crane")
 
 
 def test_twin_really_takes_the_parameters():
@@ -192,20 +160,9 @@ def test_twin_really_takes_the_parameters():
     assert longer.body("load").ipos[2] == pytest.approx(-1.0) and longer.geom("load").pos[2] == pytest.approx(-1.0)
 
 
-# --- an RK4 of terms_closed, written here -------------------------------------------------------
+# --- an RK4 of terms_closed, written in tests/system_checks.py ---------------------------------
 def rk4(p: crane.Params, x, u: float, dt: float):
-    k = crane.constants(p)
-
-    def f(s):
-        f1, f2, b1, b2 = crane.terms_closed(*k, *s)
-        return np.array([s[1], f1 + b1 * u, s[3], f2 + b2 * u])
-
-    x = np.asarray(x, dtype=float)
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return np.array(sc.rk4_step(crane, crane.constants(p), tuple(float(v) for v in x), u, dt))
 
 
 def test_open_loop_twin_follows_rk4_of_the_closed_form():
@@ -249,10 +206,7 @@ def test_rk4_conserves_energy_of_passive_undamped_crane():
 
 # --- parameters ------------------------------------------------------------------------------------
 def test_params_match_their_declarations():
-    assert [f for f in crane.PARAMS] == list(DEFAULT.as_dict())
-    assert all(getattr(DEFAULT, k) == d.default for k, d in crane.PARAMS.items())
-    assert all(d.source in ("paper", "chosen") and d.doc for d in crane.PARAMS.values())
-    assert set(crane.MASS_NAMES) <= set(crane.PARAMS)
+    sc.assert_params_declared(crane, DEFAULT)
     assert crane.U_MAX > 0 and crane.NAME == "crane" and len(crane.COORDINATES) == 4
 
 
@@ -271,9 +225,5 @@ def test_values_the_closed_form_cannot_step_are_refused(values):
 
 
 def test_scaled_multiplies_the_masses_only():
-    s = OTHER.scaled(1.25)
-    assert (s.M, s.m) == (OTHER.M * 1.25, OTHER.m * 1.25)
-    assert (s.l, s.g) == (OTHER.l, OTHER.g)
-    for bad in (0.0, -1.0, math.nan, math.inf):
-        with pytest.raises(InputError, match="mass_scale"):
-            OTHER.scaled(bad)
+    assert set(crane.MASS_NAMES) == {"M", "m"}
+    sc.assert_scaled_masses_only(crane, OTHER, 1.25)

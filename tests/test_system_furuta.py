@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import mpmath
 import mujoco
@@ -14,7 +13,8 @@ import sympy as sp
 from nnsmc.errors import InputError
 from nnsmc.systems import furuta
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / furuta.MODEL_FILE
+import system_checks as sc
+
 DEFAULT = furuta.Params()  # the QUBE-Servo 2
 OTHER = furuta.Params(m_r=0.3, L_r=0.2, m_p=0.1, L_p=0.4, g=9.0)  # a larger, heavier unit
 
@@ -70,13 +70,7 @@ def _derive():
 SYMS, KINEMATICS, M_SYM, H_SYM, E_SYM = _derive()
 
 
-def _parts(expr: sp.Expr) -> sp.Expr:
-    """Sum of the absolute values of the additive terms of ``expr``: the size its value can
-    lose to cancellation, the scale of a relative error."""
-    return sum((sp.Abs(t) for t in sp.Add.make_args(sp.expand(expr))), sp.Integer(0))
-
-
-_EVAL = sp.lambdify(SYMS, (M_SYM, H_SYM, H_SYM.applyfunc(_parts), E_SYM), modules="mpmath")
+_EVAL = sp.lambdify(SYMS, (M_SYM, H_SYM, H_SYM.applyfunc(sc.parts), E_SYM), modules="mpmath")
 _KIN = sp.lambdify(SYMS, KINEMATICS, modules="mpmath")
 
 
@@ -86,17 +80,7 @@ def _args(p: furuta.Params, x) -> list:
 
 def reference(p: furuta.Params, x):
     """``(M, h, |h| parts, E, (f1, f2, b1, b2), scale of each)`` from the sympy derivation at 40 digits."""
-    with mpmath.workdps(40):
-        Mq, h, hp, E = _EVAL(*_args(p, x))
-        Mq, h, hp = mpmath.matrix(Mq), mpmath.matrix(h), mpmath.matrix(hp)
-        Minv = Mq**-1
-        f = Minv * (-h)
-        b = Minv * mpmath.matrix([1, 0])
-        fscale = mpmath.matrix([[abs(Minv[i, j]) for j in range(2)] for i in range(2)]) * hp
-        Mf = np.array([[float(Mq[i, j]) for j in range(2)] for i in range(2)])
-        terms = np.array([float(f[0]), float(f[1]), float(b[0]), float(b[1])])
-        scale = np.array([float(fscale[0]), float(fscale[1]), abs(float(b[0])), abs(float(b[1]))])
-        return Mf, np.array([float(h[0]), float(h[1])]), np.array([float(hp[0]), float(hp[1])]), float(E), terms, scale
+    return sc.mp_reference(_EVAL, (p.m_r, p.L_r, p.m_p, p.L_p, p.g, x[0], x[1], x[2], x[3]))
 
 
 def random_states(n: int, seed: int) -> np.ndarray:
@@ -125,9 +109,7 @@ def test_derivation_matches_mass_matrix_bias_energy_and_closed_form(p):
 
 # --- the twin ---------------------------------------------------------------------------------
 def compile_twin(p: furuta.Params) -> mujoco.MjModel:
-    spec = mujoco.MjSpec.from_file(str(MODEL))
-    furuta.apply_params(spec, p)
-    return spec.compile()
+    return sc.compile_twin(furuta, p)
 
 
 @pytest.mark.parametrize("p", [DEFAULT, OTHER], ids=["qube", "other"])
@@ -158,14 +140,7 @@ def test_twin_body_positions_and_orientation_match_the_derivation(p):
 
 def test_twin_is_undamped_frictionless_rk4_with_one_motor():
     model = compile_twin(DEFAULT)
-    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and model.opt.timestep == 1e-3
-    assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
-    assert model.nv == 2 and model.nu == 1
-    assert np.all(model.dof_damping == 0) and np.all(model.dof_armature == 0) and np.all(model.dof_frictionloss == 0)
-    assert model.actuator_trnid[0, 0] == model.joint("arm").id and model.actuator_gear[0, 0] == 1.0
-    assert not model.actuator_ctrllimited[0]
-    assert model.jnt_qposadr[model.joint("arm").id] == furuta.QPOS[0]
-    assert model.jnt_qposadr[model.joint("pendulum").id] == furuta.QPOS[1]
+    sc.assert_plain_twin(furuta, model, "arm", "pendulum")
     np.testing.assert_array_equal(model.jnt_axis[model.joint("arm").id], [0, 0, 1])
     assert model.camera("side") is not None
 
@@ -176,11 +151,7 @@ def test_twin_mass_matrix_and_accelerations_match_the_closed_form(p):
     # mj_fullM element by element and qacc relative to its terms, <= 1e-9.  Measured: mass matrix
     # 5e-12, accelerations 7e-12; the rods' 2e-15 kg m^2 inertia about their own axes
     # (ROD_AXIS_INERTIA) is the only modelled difference (with 1e-14 the accelerations differed by 1.1e-9).
-    from nnsmc.crosscheck import dynamics_check
-
-    d = dynamics_check(p, n=100, seed=5)
-    print(f"furuta twin: mass matrix {d['mass_matrix_max_rel_err']:.2e}, accelerations {d['qacc_max_rel_err']:.2e}")
-    assert d["mass_matrix_max_rel_err"] <= 1e-9 and d["qacc_max_rel_err"] <= 1e-9, d
+    sc.assert_twin_dynamics(p, "furuta")
 
 
 def test_twin_really_takes_the_parameters():
@@ -200,20 +171,9 @@ def test_twin_really_takes_the_parameters():
     assert longer.body("pendulum").pos[0] == pytest.approx(0.2) and longer.geom("tip").pos[2] == pytest.approx(0.3)
 
 
-# --- an RK4 of terms_closed, written here -------------------------------------------------------
+# --- an RK4 of terms_closed, written in tests/system_checks.py ---------------------------------
 def rk4(p: furuta.Params, x, u: float, dt: float):
-    k = furuta.constants(p)
-
-    def f(s):
-        f1, f2, b1, b2 = furuta.terms_closed(*k, *s)
-        return np.array([s[1], f1 + b1 * u, s[3], f2 + b2 * u])
-
-    x = np.asarray(x, dtype=float)
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return np.array(sc.rk4_step(furuta, furuta.constants(p), tuple(float(v) for v in x), u, dt))
 
 
 def open_loop(p: furuta.Params, x0, amplitude: float, n: int = 5000, dt: float = 1e-3):
@@ -280,11 +240,8 @@ def test_rk4_conserves_energy_of_passive_undamped_pendulum():
 
 # --- parameters ------------------------------------------------------------------------------------
 def test_params_match_their_declarations_and_the_data_sheet():
-    assert list(furuta.PARAMS) == list(DEFAULT.as_dict())
-    assert all(getattr(DEFAULT, k) == d.default for k, d in furuta.PARAMS.items())
-    assert all(d.source in ("paper", "chosen") and d.doc for d in furuta.PARAMS.values())
+    sc.assert_params_declared(furuta, DEFAULT)
     assert (DEFAULT.m_r, DEFAULT.L_r, DEFAULT.m_p, DEFAULT.L_p) == (0.095, 0.085, 0.024, 0.129)
-    assert set(furuta.MASS_NAMES) <= set(furuta.PARAMS)
     # stall torque at the amplifier's 10 V: k_m V / R_m = 0.042 * 10 / 8.4
     assert furuta.U_MAX == pytest.approx(0.05, rel=1e-12)
 
@@ -304,14 +261,11 @@ def test_values_the_closed_form_cannot_step_are_refused(values):
 
 
 def test_scaled_multiplies_the_masses_only():
+    assert set(furuta.MASS_NAMES) == {"m_r", "m_p"}
+    sc.assert_scaled_masses_only(furuta, OTHER, 0.8)
     s = OTHER.scaled(0.8)
-    assert (s.m_r, s.m_p) == (OTHER.m_r * 0.8, OTHER.m_p * 0.8)
-    assert (s.L_r, s.L_p, s.g) == (OTHER.L_r, OTHER.L_p, OTHER.g)
     np.testing.assert_allclose(furuta.mass_matrix(s, (0, 0, 0.4, 0)), 0.8 * furuta.mass_matrix(OTHER, (0, 0, 0.4, 0)),
                                rtol=1e-15)
-    for bad in (0.0, -1.0, math.nan, math.inf):
-        with pytest.raises(InputError, match="mass_scale"):
-            OTHER.scaled(bad)
 
 
 # --- the optional energy swing-up ----------------------------------------------------------------

@@ -91,7 +91,7 @@ def test_twin_dynamics_match_the_analytic_model(S, which):
     p = S.cases[which]
     # 1e-9 relative (the brief); measured <= 2e-15 for the default links, 6e-11 for OTHER, whose
     # J2 = 0 the twin carries as MuJoCo's smallest inertia 1e-12 (twolink.POINT_INERTIA)
-    worst = tc.twin_dynamics_errors(S.module, p)
+    worst = tc.twin_dynamics_errors(p)
     assert worst["M"] <= 1e-9 and worst["qacc"] <= 1e-9, worst
 
 

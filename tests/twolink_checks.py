@@ -5,8 +5,9 @@ references live here once:
 
 * :func:`lagrangian`: sympy builds the positions of the bodies from the physical parameters
   (not from theta1..theta5), the Lagrangian, and M(q), h(q, q') by Euler-Lagrange;
-* :func:`rk4_run`: classical RK4 of a system's ``terms_closed`` on Python floats;
-* :func:`twin`: the system's MJCF compiled with given parameters.
+* :func:`rk4_run`: classical RK4 of a system's ``terms_closed`` on Python floats
+  (:func:`system_checks.rk4_step`, shared with the crane and the Furuta pendulum);
+* :func:`twin`: the system's MJCF compiled with given parameters (:func:`system_checks.compile_twin`).
 
 ``perm`` is a system's (actuated, passive) joint indices in joint order (0 = shoulder,
 1 = elbow), typed into each test file from the brief, not read from the module under test.
@@ -16,21 +17,20 @@ from __future__ import annotations
 
 import functools
 import math
-from pathlib import Path
 from types import ModuleType
 from typing import Callable
 
 import mujoco
 import numpy as np
 import sympy as sp
+from system_checks import MODELS, compile_twin, derivative, parts, rk4_step, twin_dynamics_errors  # noqa: F401 (the tests' names)
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 PARAM_ORDER = ("m1", "m2", "L1", "L2", "l1", "l2", "J1", "J2", "g")
 
 
 @functools.lru_cache(maxsize=1)
 def lagrangian() -> dict[str, Callable]:
-    """Lambdified ``M(q)``, ``h(q, q')``, their term-wise magnitudes and the body positions.
+    """Lambdified ``M(q)``, ``h(q, q')``, their term-wise magnitudes (system_checks.parts) and the body positions.
 
     Every function takes ``(q1, q2, q1d, q2d, m1, m2, L1, L2, l1, l2, J1, J2, g)``.
     """
@@ -60,11 +60,6 @@ def lagrangian() -> dict[str, Callable]:
     def flat(expr: sp.Expr) -> sp.Expr:
         return expr.subs(plain).subs(plain_q)
 
-    def magnitude(expr: sp.Expr) -> sp.Expr:
-        """Sum of the absolute values of the expanded terms: the scale rounding is relative to."""
-        expanded = sp.expand(expr)
-        terms = expanded.args if isinstance(expanded, sp.Add) else (expanded,)
-        return sum((sp.Abs(term) for term in terms), sp.Integer(0))
 
     args = (a1, a2, b1, b2, m1, m2, L1, L2, l1, l2, J1, J2, g)
     M_flat, h_flat = M.applyfunc(flat), h.applyfunc(flat)
@@ -73,10 +68,10 @@ def lagrangian() -> dict[str, Callable]:
     return {
         "M": make(M_flat),
         "h": make(h_flat),
-        "M_scale": make(M_flat.applyfunc(magnitude)),
-        "h_scale": make(h_flat.applyfunc(magnitude)),
+        "M_scale": make(M_flat.applyfunc(parts)),
+        "h_scale": make(h_flat.applyfunc(parts)),
         "energy": make(energy),
-        "energy_scale": make(magnitude(energy)),
+        "energy_scale": make(parts(energy)),
         "com1": make(com1.subs(plain_q)),
         "elbow": make(elbow.subs(plain_q)),
         "com2": make(com2.subs(plain_q)),
@@ -125,10 +120,7 @@ def random_states(n: int, seed: int, rate: float = 8.0) -> np.ndarray:
 
 
 def twin(system: ModuleType, p: object, dt: float = 0.001) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    spec = mujoco.MjSpec.from_file(str(MODELS / system.MODEL_FILE))
-    system.apply_params(spec, p)
-    spec.option.timestep = dt
-    model = spec.compile()
+    model = compile_twin(system, p, dt)
     return model, mujoco.MjData(model)
 
 
@@ -142,11 +134,6 @@ def get_state(system: ModuleType, data: mujoco.MjData) -> np.ndarray:
     return np.array([data.qpos[a], data.qvel[a], data.qpos[b], data.qvel[b]])
 
 
-def derivative(system: ModuleType, k: tuple[float, ...], x: tuple[float, ...], u: float) -> tuple[float, ...]:
-    f1, f2, b1, b2 = system.terms_closed(*k, *x)
-    return (x[1], f1 + b1 * u, x[3], f2 + b2 * u)
-
-
 def rk4_run(system: ModuleType, p: object, x0: np.ndarray, u_of_t: Callable[[float], float], dt: float,
             steps: int) -> np.ndarray:
     """Classical RK4 of ``terms_closed``, ``u`` held over each step; rows are the states at k dt."""
@@ -154,14 +141,8 @@ def rk4_run(system: ModuleType, p: object, x0: np.ndarray, u_of_t: Callable[[flo
     x = tuple(float(v) for v in x0)
     out = np.empty((steps + 1, 4))
     out[0] = x
-    h2 = 0.5 * dt
     for n in range(steps):
-        u = u_of_t(n * dt)
-        k1 = derivative(system, k, x, u)
-        k2 = derivative(system, k, tuple(x[i] + h2 * k1[i] for i in range(4)), u)
-        k3 = derivative(system, k, tuple(x[i] + h2 * k2[i] for i in range(4)), u)
-        k4 = derivative(system, k, tuple(x[i] + dt * k3[i] for i in range(4)), u)
-        x = tuple(x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4))
+        x = rk4_step(system, k, x, u_of_t(n * dt), dt)
         out[n + 1] = x
     return out
 
@@ -227,15 +208,6 @@ def position_errors(system: ModuleType, p: object, n: int = 20, seed: int = 2) -
     return worst
 
 
-def twin_dynamics_errors(system: ModuleType, p: object, n: int = 100, seed: int = 3) -> dict[str, float]:
-    """Worst relative error of mj_fullM and qacc against the analytic model: nnsmc crosscheck's own
-    check (:func:`nnsmc.crosscheck.dynamics_check`), as ``{"M": ..., "qacc": ...}``."""
-    from nnsmc.crosscheck import dynamics_check
-
-    d = dynamics_check(p, n=n, seed=seed)
-    return {"M": d["mass_matrix_max_rel_err"], "qacc": d["qacc_max_rel_err"]}
-
-
 def energy_drift(system: ModuleType, p: object, x0: np.ndarray, seconds: float = 10.0, dt: float = 0.001,
                  twin_too: bool = True) -> dict[str, float]:
     """Largest |E(t) - E(0)| over the run, relative to theta4 + theta5 (the potential's amplitude)."""
@@ -259,16 +231,11 @@ def first_entry(system: ModuleType, p: object, x0: tuple[float, ...], law: Calla
     ``|q1|, |q2| < angle`` (wrapped) with ``|q1'|, |q2'| < rate``; what the run needed."""
     k = system.constants(p)
     x = tuple(float(v) for v in x0)
-    h2 = 0.5 * dt
     peak = 0.0
     for n in range(int(round(seconds / dt))):
         u = law(x)
         peak = max(peak, abs(u))
-        k1 = derivative(system, k, x, u)
-        k2 = derivative(system, k, tuple(x[i] + h2 * k1[i] for i in range(4)), u)
-        k3 = derivative(system, k, tuple(x[i] + h2 * k2[i] for i in range(4)), u)
-        k4 = derivative(system, k, tuple(x[i] + dt * k3[i] for i in range(4)), u)
-        x = tuple(x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(4))
+        x = rk4_step(system, k, x, u, dt)
         if (max(abs(math.remainder(x[0], 2 * math.pi)), abs(math.remainder(x[2], 2 * math.pi))) < angle
                 and max(abs(x[1]), abs(x[3])) < rate):
             return {"time": (n + 1) * dt, "peak_torque": peak, "rate": max(abs(x[1]), abs(x[3])),
