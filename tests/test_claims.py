@@ -157,6 +157,10 @@ def test_ties_are_resolved_by_a_bootstrap_over_paired_randomised_plants():
     se = float(np.std(d, ddof=1)) / math.sqrt(len(d))
     assert abs(got - RESOLUTION_K * se) < 0.1 * RESOLUTION_K * se  # the bootstrap's SE is the textbook one, nearly
     assert got == resolution(recs, "a", "b", lambda r: r["v"])  # seeded: the same records, the same resolution
+    # workers finish in any order: the resolution is that of the cases, not of the records' order
+    for seed in range(3):
+        shuffled = [recs[i] for i in np.random.default_rng(seed).permutation(len(recs))]
+        assert resolution(shuffled, "a", "b", lambda r: r["v"]) == got
     # paired: a difference common to every plant is no spread at all
     shifted = [{**r, "v": r["v"] + (5.0 if r["controller"] == "a" else 0.0) + 0.3 * r["mass_scale"]} for r in recs]
     assert math.isclose(resolution(shifted, "a", "b", lambda r: r["v"]), got, rel_tol=1e-9)

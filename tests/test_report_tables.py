@@ -108,7 +108,7 @@ def test_reproduction_report_tables_are_valid_gfm(records, tmp_path):
     assert_valid_tables(metrics_tables(records), at_least=2)
 
 
-def test_report_sections_tables_are_valid_gfm(tmp_path, monkeypatch):
+def test_report_sections_tables_are_valid_gfm(tmp_path):
     """The swing-up and unmodelled-dynamics sections, their runs replaced by records of the same form."""
     from nnsmc.report import friction, swingup
 
@@ -118,8 +118,7 @@ def test_report_sections_tables_are_valid_gfm(tmp_path, monkeypatch):
                "reason": "|theta| = 1.6 rad exceeds theta_limit = 1.571 rad"}
     fake = [{"catch": c, "plant": p, "metrics": metrics, "y_abs_max": 1.0, "rail": 3.0, "mgl": 5.3, "_signals": sig}
             for c in swingup.CATCHERS for p in swingup.PLANTS]
-    monkeypatch.setattr(swingup, "_run_all", lambda out, workers: fake)
-    text, _ = swingup.swingup_section(tmp_path, videos=False)
+    text, _ = swingup.swingup_section(tmp_path, videos=False, runs=lambda: fake)
     rows = cells_of(assert_valid_tables(text), "catch")
     assert len(rows) == 12 and rows[0][7] == "fails: |theta| = 1.6 rad exceeds theta_limit = 1.571 rad"
 
@@ -131,8 +130,7 @@ def test_report_sections_tables_are_valid_gfm(tmp_path, monkeypatch):
                                                                          ("hinge_damping", friction.DAMPING_GRID))]
     results.append({"dir": str(tmp_path), "reason": None, "_signals": sig,
                     "metrics": {"end_stop_contact_time": 0.5, "contact_force_max": 10.0}})
-    monkeypatch.setattr(friction, "_run_all", lambda out, workers: results)
-    text, _ = friction.friction_section(tmp_path, videos=False)
+    text, _ = friction.friction_section(tmp_path, videos=False, runs=lambda: results)
     assert len(cells_of(assert_valid_tables(text, at_least=2), "controller")) == 12
 
 

@@ -163,11 +163,11 @@ def test_friction_section_plumbing(tmp_path, monkeypatch):
     monkeypatch.setattr(friction, "FRICTION_GRID", (1.0,))
     monkeypatch.setattr(friction, "DAMPING_GRID", (0.01,))
     monkeypatch.setattr(friction, "DURATION", 10.0)
-    monkeypatch.setattr(friction, "_run_all", lambda out, workers: [
-        friction._task(j) for j in [("friction", "lqr", str(out)), ("damping", "lqr", str(out)),
-                                     ("endstop", "smc-sat", str(out))]])
+    out = str(tmp_path)
+    runs = lambda: [friction._task(j) for j in [("friction", "lqr", out), ("damping", "lqr", out),  # noqa: E731
+                                               ("endstop", "smc-sat", out)]]
     monkeypatch.setattr(video, "render_run", lambda *a, **k: (_ for _ in ()).throw(video.RenderError("skipped")))
-    md, made = friction.friction_section(tmp_path, workers=1)
+    md, made = friction.friction_section(tmp_path, workers=1, runs=runs)
     assert "| lqr |" in md and "tolerated rail friction" in md and "No video: skipped" in md
     for name, _ in made:
         assert (tmp_path / name).is_file()

@@ -158,6 +158,62 @@ def test_parallel_workers_give_the_same_frames_in_order(sine_run):
 
 
 @needs_gl
+def test_one_shared_render_pool_renders_each_video_as_its_own_workers_do(sine_run):
+    """``reproduce`` starts its render workers once: a worker moving on to the next video (another
+    size, another camera, shadows off) draws that video, in order, as a fresh pool does."""
+    from nnsmc.report.video import frames as frames_mod
+
+    rec = video.RunRecord.from_dir(sine_run)
+    jobs = [video.make_job([rec], video.VideoSettings(camera="wide", **SMALL)),
+            video.make_job([rec, rec], video.VideoSettings(camera="free", width=96, height=64, fps=10.0, shadows=False))]
+    alone = [video.render_frames(job, workers=2) for job in jobs]
+    with video.shared_render_pool(2) as pool:
+        shared = [video.render_frames(job, workers=2) for job in jobs]
+        procs = list(pool._procs)
+        assert frames_mod._shared is pool
+    assert frames_mod._shared is None and not pool._procs  # closed with the block
+    assert len(procs) == 2 and all(p.exitcode is not None for p in procs)
+    for a, b in zip(alone, shared):
+        assert a.shape == b.shape
+        assert np.array_equal(a, b)
+
+
+@needs_gl
+def test_a_video_abandoned_half_way_stops_the_shared_workers_and_leaves_no_frame_file(sine_run):
+    import contextlib
+    import tempfile
+    from pathlib import Path
+
+    def frame_files() -> set:
+        return {f for d in ("/dev/shm", tempfile.gettempdir()) if Path(d).is_dir() for f in Path(d).glob("nnsmc-frames-*")}
+
+    rec = video.RunRecord.from_dir(sine_run)
+    job = video.make_job([rec], video.VideoSettings(camera="wide", **SMALL))
+    whole = video.render_frames(job, workers=2)
+    before = frame_files()
+    with video.shared_render_pool(2) as pool:
+        with contextlib.closing(video.iter_frames(job, workers=2)) as frames:
+            first = next(frames).copy()
+        assert not pool._procs  # stopped: their queued chunks are not waited for
+        again = video.render_frames(job, workers=2)  # new workers
+    assert np.array_equal(first, whole[0]) and np.array_equal(again, whole)
+    assert frame_files() == before
+
+
+@needs_gl
+def test_shadows_can_be_left_out(sine_run):
+    rec = video.RunRecord.from_dir(sine_run)
+    t = np.array([0.5])
+    lit, flat = (video.render_frames(video.make_job([rec], video.VideoSettings(shadows=s, **SMALL), times=t))[0]
+                 for s in (True, False))
+    # the sun's shadows of the cart and the rail: patches of floor much darker with them than without
+    darker = flat.astype(int).sum(axis=2) - lit.astype(int).sum(axis=2) > 60
+    assert 0.002 < darker.mean() < 0.2
+    with pytest.raises(InputError, match="shadows"):
+        video.VideoSettings(shadows="no").check()
+
+
+@needs_gl
 def test_a_written_video_reads_back(sine_run, tmp_path):
     import mediapy
 

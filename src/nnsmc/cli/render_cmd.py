@@ -2,7 +2,7 @@
 
     nnsmc render DIR [--out FILE.mp4|.webm|.gif] [--poster FILE.png] [--width 640] [--height 480]
                      [--fps 30] [--camera wide|free|track|NAME] [--start S] [--end S]
-                     [--samples 0|2|4|8] [--gl osmesa|egl] [--workers N] [--overwrite]
+                     [--samples 0|2|4|8] [--no-shadows] [--gl osmesa|egl] [--workers N] [--overwrite]
     nnsmc render --compare DIR1 DIR2 ... [--out FILE.mp4|.webm|.gif] [--poster FILE.png] [--ghost]
 
 A frame shows the recorded state at its time, seen by the fixed camera ``wide``
@@ -15,7 +15,8 @@ the largest |u| and the time it settled (metrics.json's settling_time_y:
 |y - yd| within 2 % of |yd| from then on), each labelled, under a title.
 --samples is the multisample anti-aliasing of the frames: 0 (off, the
 default for videos: 1.7x faster on a CPU renderer), 2, 4 or 8 samples a
-pixel; the poster uses at least 4.  The GL backend is OSMesa unless
+pixel; the poster uses at least 4.  --no-shadows leaves out the sun's
+shadows (about 2x faster on a CPU renderer).  The GL backend is OSMesa unless
 ``--gl egl``, ``MUJOCO_GL`` or a missing libOSMesa says otherwise
 (nnsmc.report.gl).
 """
@@ -56,6 +57,8 @@ def add_video_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--samples", type=int, default=SAMPLES, choices=(0, 2, 4, 8),
                    help=f"multisample anti-aliasing, samples a pixel: 0 (off), 2, 4 or 8 (default {SAMPLES}: off, "
                         "1.7x faster on a CPU renderer; a poster uses at least 4)")
+    g.add_argument("--no-shadows", dest="shadows", action="store_false",
+                   help="leave out the sun's shadows (about 2x faster on a CPU renderer; default: drawn)")
     g.add_argument("--workers", type=bounded_int(1, 256), default=default_workers(),
                    help=f"render processes (default min(2, cores) = {default_workers()})")
     add_gl_option(g)
@@ -65,7 +68,8 @@ def settings_from_args(args: argparse.Namespace):
     from ..report.video import VideoSettings
 
     return VideoSettings(width=args.width, height=args.height, fps=args.fps, camera=args.camera,
-                         start=args.start, end=args.end, workers=args.workers, gl=args.gl, samples=args.samples)
+                         start=args.start, end=args.end, workers=args.workers, gl=args.gl, samples=args.samples,
+                         shadows=args.shadows)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -98,7 +102,8 @@ def _poster_settings(args: argparse.Namespace):
     from ..report.video import VideoSettings
 
     return VideoSettings(width=round(args.width * 0.75 / 2) * 2, height=round(args.height * 0.75 / 2) * 2,
-                         camera=args.camera, start=args.start, end=args.end, gl=args.gl, samples=max(args.samples, 4))
+                         camera=args.camera, start=args.start, end=args.end, gl=args.gl, samples=max(args.samples, 4),
+                         shadows=args.shadows)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -126,7 +126,7 @@ def resolution(records: list[dict], a: str, b: str, number: Any) -> float | None
                 and r["plant"] == "analytic" and number(r) is not None}
 
     ca, cb = cases(a), cases(b)
-    d = [ca[k] - cb[k] for k in ca if k in cb]
+    d = [ca[k] - cb[k] for k in sorted(ca, key=str) if k in cb]  # one order, whatever the records'
     if len(d) < 2:
         return None
     if len(d) >= 8:

@@ -13,7 +13,7 @@ The analytic and MuJoCo runs are compared row by row (largest ``|dx1|``, ``|dx3|
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -48,58 +48,57 @@ VIDEO_END = 6.0  # [s] every system has settled by then without disturbances (th
 STRIP_CONTROLLER, STRIP_TIME = "iansmc", 1.0  # the poster strip: one frame per system
 
 
-def family_runs(duration: float = 20.0, systems_: tuple[str, ...] | None = None,
-                progress: bool = False, keep: dict[str, dict[str, Any]] | None = None,
-                workers: int = 1) -> list[dict[str, Any]]:
-    """Every (system, controller, scenario, plant) run's metrics and the plants' differences.
-
-    ``keep``, if given, receives ``{system: {controller: result}}`` of the undisturbed MuJoCo runs
-    of :data:`VIDEO_CONTROLLERS` (for the videos).  ``workers > 1``: the systems in that many
-    spawned processes (each owns its MuJoCo callbacks), the rows in the same order."""
-    import multiprocessing as mp
-
+def start_runs(duration: float = 20.0, systems_: tuple[str, ...] | None = None, workers: int = 1,
+               progress: bool = False) -> Callable[[], tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]]:
+    """Start every (system, controller, scenario, plant) run: the (system, controller) pairs in
+    ``workers`` spawned processes (:func:`.runs.pool_map_async`).  Returns the function that waits for
+    ``(rows, kept)``: each run's metrics and the plants' differences, in order, and
+    ``{system: {controller: result}}`` of the undisturbed MuJoCo runs of :data:`VIDEO_CONTROLLERS`
+    (for the videos)."""
     from .. import systems
+    from .runs import pool_map_async
 
     names = systems_ or tuple(systems.SYSTEMS)
-    jobs = [(name, duration, progress) for name in names]
-    if workers > 1:
-        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            parts = pool.map(_system_runs, jobs)
-    else:
-        parts = [_system_runs(job) for job in jobs]
-    rows: list[dict[str, Any]] = []
-    for name, (got, kept) in zip(names, parts):
-        rows += got
-        if keep is not None and kept:
-            keep[name] = kept
-    return rows
+    jobs = [(name, controller, duration, progress) for name in names for controller in CONTROLLERS]
+    pending = pool_map_async(_controller_runs, jobs, workers)
+
+    def finish() -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+        rows: list[dict[str, Any]] = []
+        kept: dict[str, dict[str, Any]] = {}
+        for (name, controller, _, _), (got, result) in zip(jobs, pending()):
+            rows += got
+            if result is not None:
+                kept.setdefault(name, {})[controller] = result
+        return rows, kept
+
+    return finish
 
 
-def _system_runs(job: tuple[str, float, bool]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """The rows of one system and its undisturbed MuJoCo runs of :data:`VIDEO_CONTROLLERS`."""
+def _controller_runs(job: tuple[str, str, float, bool]) -> tuple[list[dict[str, Any]], Any]:
+    """The rows of one system's controller, and its undisturbed MuJoCo run if it is one of
+    :data:`VIDEO_CONTROLLERS` (else None)."""
     from ..plant_compare import trajectory_differences
 
-    name, duration, progress = job
+    name, controller, duration, progress = job
     rows: list[dict[str, Any]] = []
-    keep: dict[str, Any] = {}
-    for controller in CONTROLLERS:
-        for scenario in SCENARIOS:
-            res = {p: _one(name, controller, scenario, p, duration) for p in PLANTS}
-            if scenario == "none" and controller in VIDEO_CONTROLLERS:
-                keep[controller] = res["mujoco"]
-            diff = trajectory_differences(res["analytic"].data, res["mujoco"].data)
-            for plant, r in res.items():
-                m = r.metrics
-                late = r.t >= 0.75 * r.t[-1]
-                sway = float(np.max(np.abs(r.x[late, 2]))) if late.any() and not m["diverged"] else None
-                rows.append({"system": name, "controller": controller, "scenario": scenario, "plant": plant,
-                             "success": succeeded(m), "y_err_late_max": m["y_err_late_max"],
-                             "theta_max": m["theta_max"], "u_max": m["u_max"], "chattering": m["chattering"],
-                             "residual_sway": sway, "diverged": m["diverged"], "reason": r.reason,
-                             "max_abs_dx1": diff["max_abs_dy"], "max_abs_dx3": diff["max_abs_dtheta"]})
-            if progress:
-                print(f"  family: {name} {controller} {scenario}", flush=True)
-    return rows, keep
+    kept = None
+    for scenario in SCENARIOS:
+        res = {p: _one(name, controller, scenario, p, duration) for p in PLANTS}
+        if scenario == "none" and controller in VIDEO_CONTROLLERS:
+            kept = res["mujoco"]
+        diff = trajectory_differences(res["analytic"].data, res["mujoco"].data)
+        for plant, r in res.items():
+            m = r.metrics
+            late = r.t >= 0.75 * r.t[-1]
+            sway = float(np.max(np.abs(r.x[late, 2]))) if late.any() and not m["diverged"] else None
+            rows.append({"system": name, "controller": controller, "scenario": scenario, "plant": plant,
+                         "success": succeeded(m), "y_err_late_max": m["y_err_late_max"],
+                         "theta_max": m["theta_max"], "u_max": m["u_max"], "chattering": m["chattering"],
+                         "residual_sway": sway, "diverged": m["diverged"], "reason": r.reason,
+                         "max_abs_dx1": diff["max_abs_dy"], "max_abs_dx3": diff["max_abs_dtheta"]})
+        if progress:
+            print(f"  family: {name} {controller} {scenario}", flush=True)
+    return rows, kept
 
 
 def _g(v: Any) -> str:
@@ -107,13 +106,15 @@ def _g(v: Any) -> str:
 
 
 def family_section(out_dir: str | Path, workers: int = 1, videos: bool = True,
-                   duration: float = 20.0, systems_: tuple[str, ...] | None = None) -> tuple[str, list[tuple[str, str]]]:
-    """Run the family (every system, or ``systems_``) and return ``(markdown, files)``; writes ``family.json``."""
+                   duration: float = 20.0, systems_: tuple[str, ...] | None = None,
+                   runs: Callable[[], tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]] | None = None
+                   ) -> tuple[str, list[tuple[str, str]]]:
+    """Run the family (every system, or ``systems_``; ``runs``: already started by :func:`start_runs`)
+    and return ``(markdown, files)``; writes ``family.json``."""
     from .. import outputs, systems
 
     out = Path(out_dir)
-    kept: dict[str, dict[str, Any]] = {}
-    rows = family_runs(duration, systems_=systems_, keep=kept, workers=workers)
+    rows, kept = (runs or start_runs(duration, systems_, workers))()
     outputs.write_json(out / "family.json", rows)
     names = list(dict.fromkeys(r["system"] for r in rows))
     lines = ["## The underactuated family: every controller on every system", "",
@@ -159,14 +160,14 @@ def _videos(out: Path, kept: dict[str, dict[str, Any]], enabled: bool, workers: 
     :data:`VIDEO_END` s) and the poster strip ``figures/family_strip.png`` (one frame per system);
     ``None`` or why there are none (videos off, no OpenGL or ffmpeg)."""
     from ..errors import RenderError
-    from .video import RunRecord, VideoSettings, make_job, write_poster, write_video
+    from .video import RunRecord, VideoSettings, make_job, report_settings, write_poster, write_video
 
     if not enabled:
         return "videos are off (--no-video)"
     try:
         (out / "videos").mkdir(exist_ok=True)
         (out / "figures").mkdir(exist_ok=True)
-        settings = VideoSettings(width=480, height=360, end=VIDEO_END, workers=workers)
+        settings = report_settings(len(VIDEO_CONTROLLERS), end=VIDEO_END, workers=workers)
         tiles = []
         for name, results in kept.items():
             records = [RunRecord.from_result(results[c]) for c in VIDEO_CONTROLLERS if c in results]

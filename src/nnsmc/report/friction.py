@@ -31,14 +31,14 @@ About 100 runs of 15 s (12 tasks of 8 runs, 2 processes).
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from ..outputs import write_figure
 from . import markdown as md
+from .runs import pool_map_async
 
 CONTROLLERS = ("smc", "smc-sat", "iansmc", "nnsmc", "lqr", "stsmc")
 DURATION = 15.0
@@ -134,15 +134,14 @@ def _task(job: tuple[str, str, str]) -> dict[str, Any]:
     return _end_stop_run(out)
 
 
-def _run_all(out: Path, workers: int) -> list[dict[str, Any]]:
+def start_runs(out_dir: str | Path, workers: int = 1) -> Callable[[], list[dict[str, Any]]]:
+    """Start the bisections, the comparison and the end-stop run (:func:`.runs.pool_map_async`);
+    returns the function that waits for their results."""
     # the slowest tasks (iansmc, nnsmc) first, so that the two processes finish together
     order = ("iansmc", "nnsmc", "smc-sat", "smc", "lqr", "stsmc")
-    jobs = [(k, c, str(out)) for c in order for k in ("friction", "damping")]
-    jobs.append(("endstop", END_STOP_CONTROLLER, str(out)))
-    if workers <= 1:
-        return [_task(j) for j in jobs]
-    with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-        return pool.map(_task, jobs, chunksize=1)
+    jobs = [(k, c, str(out_dir)) for c in order for k in ("friction", "damping")]
+    jobs.append(("endstop", END_STOP_CONTROLLER, str(out_dir)))
+    return pool_map_async(_task, jobs, workers)
 
 
 def departure_figure(studies: dict[tuple[str, str], dict]):
@@ -227,19 +226,20 @@ def _holds_until(points: list[dict[str, Any]]) -> str:
     return f"≥ {held:g}"
 
 
-def friction_section(out_dir: str | Path, workers: int = 1, videos: bool = True) -> tuple[str, list[tuple[str, str]]]:
+def friction_section(out_dir: str | Path, workers: int = 1, videos: bool = True,
+                     runs: Callable[[], list[dict[str, Any]]] | None = None) -> tuple[str, list[tuple[str, str]]]:
     """Run the bisections, the comparison and the end-stop run; return ``(markdown, [(file, caption), ...])``."""
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    results = _run_all(out, workers)
+    results = (runs or start_runs(out, workers))()
     studies = {(r["controller"], r["name"]): r for r in results if "name" in r}
     fric = {c: studies[(c, "rail_friction")] for c in CONTROLLERS}
     damp = {c: studies[(c, "hinge_damping")] for c in CONTROLLERS}
     stop = next(r for r in results if "dir" in r)
     made = _figures(out, studies, stop)
-    from .video import VideoSettings, optional_video, render_run
+    from .video import optional_video, render_run, report_settings
 
-    settings = VideoSettings(width=480, height=360, workers=workers)
+    settings = report_settings(workers=workers)
     why = optional_video(videos, out, "end_stop.mp4", lambda path: render_run(stop["dir"], path, settings))
     if why is None:
         made.append(("videos/end_stop.mp4", f"{END_STOP_CONTROLLER} hits the end stop at {END_STOPS:g} m (MuJoCo contact)"))

@@ -4,6 +4,7 @@ and REPORT.html (:mod:`.html`)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from functools import partial
@@ -23,9 +24,9 @@ from . import claims as claims_mod
 from . import figures
 from . import markdown as md
 from .html import write_html
-from .sensitivity import N_DESIGNS, run_family, sensitivity_text
-from .runs import (ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, execute, execute_record, run_jobs,
-                   run_matrix, spread_specs)
+from .sensitivity import N_DESIGNS, finish_family, sensitivity_text, start_family
+from .runs import (ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, collect, execute, execute_record,
+                   in_order, run_jobs, run_matrix, shared_pool, spread_specs, start_jobs)
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
@@ -38,9 +39,8 @@ def _worker(args: tuple[RunSpec, str, float, int]) -> dict[str, Any]:
 def run_all(specs: list[RunSpec], out: Path, duration: float, workers: int, progress: bool = True,
             seed: int = 0) -> list[dict]:
     """Run every spec, in parallel processes (each owns its MuJoCo callbacks)."""
-    records = run_jobs(_worker, [(s, str(out), duration, seed) for s in specs], workers, progress, "reproduce")
-    order = {s.run_id: i for i, s in enumerate(specs)}
-    return sorted(records, key=lambda r: order[r["run_id"]])
+    return in_order(run_jobs(_worker, [(s, str(out), duration, seed) for s in specs], workers, progress, "reproduce"),
+                    specs)
 
 
 def _pick(records: list[dict], **where: Any) -> list[dict]:
@@ -357,21 +357,22 @@ VIDEO_END = 8.0  # [s] the comparison videos show the first 8 s, where the contr
 def make_videos(out: Path, records: list[dict], workers: int) -> list[tuple[str, str]]:
     """Comparison videos of the paper's scenarios, the analytic ghost, the printed design, and the poster."""
     from .compare import compare_video
-    from .video import RunRecord, VideoSettings, write_poster
+    from .video import RunRecord, VideoSettings, report_settings, write_poster
 
     vdir = out / "videos"
     vdir.mkdir(exist_ok=True)
     runs = out / "runs"
     made: list[tuple[str, str]] = []
-    panel = VideoSettings(width=480, height=360, end=VIDEO_END, workers=workers)
+    panel = report_settings(3, end=VIDEO_END, workers=workers)
     for scen in ("none", "matched", "unmatched"):
         dirs = [runs / f"{c}-{scen}-m1.2-mujoco" for c in ("smc-sat", "iansmc", "nnsmc")]
         compare_video(dirs, vdir / f"compare_{scen}.mp4", panel)
         made.append((f"videos/compare_{scen}.mp4", f"SMC-sat, IANSMC and NNSMC side by side, {scen}, mass x1.2 (MuJoCo), first {VIDEO_END:g} s"))
     compare_video([runs / "iansmc-matched-m1.2-mujoco", runs / "iansmc-matched-m1.2-analytic"], vdir / "ghost_iansmc_matched.mp4",
-                  VideoSettings(end=VIDEO_END, workers=workers), ghost=True)
+                  report_settings(1, end=VIDEO_END, workers=workers), ghost=True)
     made.append(("videos/ghost_iansmc_matched.mp4", "IANSMC, matched: the analytic run as a translucent ghost over the MuJoCo run"))
-    compare_video([runs / "smc-sat-paper-none-m1.2-mujoco"], vdir / "paper_design.mp4", VideoSettings(end=1.0, workers=workers))
+    compare_video([runs / "smc-sat-paper-none-m1.2-mujoco"], vdir / "paper_design.mp4",
+                  report_settings(1, end=1.0, workers=workers))
     made.append(("videos/paper_design.mp4", "The printed design: the pendulum falls"))
     write_poster(RunRecord.from_dir(runs / "iansmc-matched-m1.2-mujoco"), out / "poster.png",
                  times=[0.0, 0.6, 1.5, 6.0], settings=VideoSettings(width=480, height=360, samples=4))
@@ -391,21 +392,42 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
     Returns the run records (without trajectories), the claims, the elapsed time,
     the figures, the videos and ``video_error`` (why videos are missing, or None).
     """
-    from ..errors import RenderError
-
     t0 = time.perf_counter()
     out = outputs.prepare_dir(out, overwrite=overwrite)
     workers = workers or min(2, os.cpu_count() or 1)
-    specs = specs or run_matrix()
+    with shared_pool(workers):  # one set of worker processes for every stage
+        return _reproduce(out, t0, workers, duration, progress, specs or run_matrix(), videos, seed, robustness,
+                          family, sensitivity)
+
+
+def _reproduce(out: Path, t0: float, workers: int, duration: float, progress: bool, specs: list[RunSpec],
+               videos: bool, seed: int, robustness: bool, family: tuple[str, ...] | None,
+               sensitivity: int) -> dict[str, Any]:
+    from ..errors import RenderError
+    from .video import shared_render_pool
+
     records = run_all(specs, out, duration, workers, progress, seed)
     yd = resolve().run["yd"].value
-    # the fair designs on randomised plants: the resolution of ties (claims 2, 3, 6)
-    spread = run_jobs(execute_record, [(s, duration, seed) for s in spread_specs()], workers, progress, "spread",
-                      chunksize=4)
-    claims = claims_mod.judge(records, spread)
-    figs = make_figures(records, out, yd)
+    # Started now, run by the workers while this process draws the figures: the fair designs on
+    # randomised plants (the resolution of ties, claims 2, 3, 6) and the sensitivity family.
+    spread_runs = spread_specs()
+    spread_results = start_jobs(execute_record, [(s, duration, seed) for s in spread_runs], workers, chunksize=4)
     if sensitivity:
-        sens = run_family([c.verdict for c in claims], sensitivity, workers, duration, seed, progress, spread)
+        designs, n_family, family_results = start_family(sensitivity, workers, duration, seed)
+    sections = []
+    if robustness:  # beyond the paper: the swing-up, unmodelled dynamics of the MuJoCo plant, the family
+        from . import family as family_mod, friction, swingup
+
+        sections = [partial(swingup.swingup_section, runs=swingup.start_runs(out, workers)),
+                    partial(friction.friction_section, runs=friction.start_runs(out, workers)),
+                    partial(family_mod.family_section, systems_=family,
+                            runs=family_mod.start_runs(systems_=family, workers=workers))]
+    figs = make_figures(records, out, yd)
+    spread = in_order(collect(spread_results, len(spread_runs), progress, "spread"), spread_runs)
+    claims = claims_mod.judge(records, spread)
+    if sensitivity:
+        sens = finish_family(designs, collect(family_results, n_family, progress, "sensitivity"),
+                             [c.verdict for c in claims], spread)
         for c, s in zip(claims, sens["claims"]):
             c.sensitivity = s
         outputs.write_json(out / "sensitivity.json", sens)
@@ -424,27 +446,24 @@ def reproduce(out: str | Path = "renders/paper", workers: int | None = None, dur
         surfaces[design] = admissibility(Surface.from_params(g), nominal)
     extra: list[str] = []
     section_videos: list[tuple[str, str]] = []
-    if robustness:
-        texts, robustness_figs = robustness_sections(out, workers, seed, progress)
-        extra += texts
-        figs += robustness_figs
-        # Beyond the paper: swing-up (figure and video), unmodelled dynamics of the MuJoCo plant, the family.
-        from .family import family_section
-        from .friction import friction_section
-        from .swingup import swingup_section
-
-        for section in (swingup_section, friction_section, partial(family_section, systems_=family)):
+    made: list[tuple[str, str]] = []
+    video_error = None
+    # one set of render workers for every video of the report (a worker costs ~0.9 s to start)
+    with shared_render_pool(workers) if videos else contextlib.nullcontext():
+        if robustness:
+            texts, robustness_figs = robustness_sections(out, workers, seed, progress)
+            extra += texts
+            figs += robustness_figs
+        for section in sections:
             text, files = section(out, workers, videos=videos)
             extra.append(text)
             figs.extend((f, c) for f, c in files if f.endswith(".png"))
             section_videos.extend((f, c) for f, c in files if not f.endswith(".png"))
-    made: list[tuple[str, str]] = []
-    video_error = None
-    if videos:
-        try:
-            made = make_videos(out, records, workers)
-        except RenderError as exc:
-            video_error = str(exc)
+        if videos:
+            try:
+                made = make_videos(out, records, workers)
+            except RenderError as exc:
+                video_error = str(exc)
     public = [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]
     outputs.write_json(out / "metrics.json", public)
     outputs.write_json(out / "claims.json", [c.as_json() for c in claims])

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing as mp
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -107,27 +108,89 @@ FAULTS: dict[str, tuple[tuple[tuple[str, Any], ...], str]] = {
 }
 
 
-def run_jobs(worker: Callable[[Any], dict], jobs: list, workers: int, progress: bool, desc: str,
-             chunksize: int = 1) -> list[dict]:
-    """``worker(job)`` of every job, in ``workers`` spawned processes (each owns its MuJoCo
-    callbacks) or in this one, with a progress bar; the results in the order they finish."""
+_shared: Any = None  # the reproduction's worker processes (:func:`shared_pool`), or None
+
+
+@contextlib.contextmanager
+def shared_pool(workers: int) -> Iterator[Any]:
+    """Within the block, every :func:`start_jobs` (so :func:`run_jobs`) and :func:`pool_map` with
+    more than one worker runs in one set of ``workers`` spawned processes.
+
+    A worker costs about 1 s of CPU to start (an interpreter, nnsmc, numba's cached kernels,
+    mujoco); ``nnsmc reproduce`` would otherwise start two for each of its seven stages.
+    Each run installs its own MuJoCo callbacks, so a worker runs any job after any other.
+    """
+    global _shared
+    if workers <= 1:
+        yield None
+        return
+    outer = _shared
+    with mp.get_context("spawn").Pool(workers) as pool:
+        _shared = pool
+        try:
+            yield pool
+        finally:
+            _shared = outer
+
+
+def start_jobs(worker: Callable[[Any], Any], jobs: list, workers: int, chunksize: int = 1) -> Iterator[Any]:
+    """``worker(job)`` of every job: started now in the shared pool (:func:`shared_pool`), else in
+    ``workers`` spawned processes (each owns its MuJoCo callbacks) or in this one once iterated;
+    the results in the order they finish."""
+    if workers > 1 and _shared is not None:
+        return _shared.imap_unordered(worker, jobs, chunksize=chunksize)
+
+    def own() -> Iterator[Any]:
+        if workers <= 1:
+            yield from map(worker, jobs)
+            return
+        with mp.get_context("spawn").Pool(workers) as pool:
+            yield from pool.imap_unordered(worker, jobs, chunksize=chunksize)
+
+    return own()
+
+
+def collect(results: Iterator[Any], total: int, progress: bool, desc: str) -> list[Any]:
+    """The results of :func:`start_jobs`, with a progress bar."""
     from tqdm import tqdm
 
-    records: list[dict] = []
-    bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress, dynamic_ncols=True)
-    try:
-        if workers <= 1:
-            for job in jobs:
-                records.append(worker(job))
-                bar.update()
-        else:
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for rec in pool.imap_unordered(worker, jobs, chunksize=chunksize):
-                    records.append(rec)
-                    bar.update()
-    finally:
-        bar.close()
+    records: list[Any] = []
+    with tqdm(total=total, desc=desc, unit="run", disable=not progress, dynamic_ncols=True) as bar:
+        for rec in results:
+            records.append(rec)
+            bar.update()
     return records
+
+
+def in_order(records: list[dict], specs: list[RunSpec]) -> list[dict]:
+    """``records`` (in the order their workers finished) in the order of ``specs``, by ``run_id``:
+    every sum and bootstrap over them is then the same whatever the scheduling."""
+    order = {s.run_id: i for i, s in enumerate(specs)}
+    return sorted(records, key=lambda r: order[r["run_id"]])
+
+
+def run_jobs(worker: Callable[[Any], dict], jobs: list, workers: int, progress: bool, desc: str,
+             chunksize: int = 1) -> list[dict]:
+    """``worker(job)`` of every job (:func:`start_jobs`), with a progress bar; the results in the order they finish."""
+    return collect(start_jobs(worker, jobs, workers, chunksize), len(jobs), progress, desc)
+
+
+def pool_map_async(worker: Callable[[Any], Any], jobs: list, workers: int) -> Callable[[], list[Any]]:
+    """:func:`pool_map`, started now in the shared pool (else when the result is asked for);
+    returns the function that waits for the results."""
+    if workers > 1 and _shared is not None and jobs:
+        return _shared.map_async(worker, jobs, chunksize=1).get
+    return lambda: pool_map(worker, jobs, workers)
+
+
+def pool_map(worker: Callable[[Any], Any], jobs: list, workers: int) -> list[Any]:
+    """``worker(job)`` of every job in the order of ``jobs`` (:func:`start_jobs`'s processes)."""
+    if workers > 1 and _shared is not None:
+        return _shared.map(worker, jobs, chunksize=1)
+    if workers <= 1 or len(jobs) <= 1:
+        return [worker(job) for job in jobs]
+    with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+        return pool.map(worker, jobs, chunksize=1)
 
 
 def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:

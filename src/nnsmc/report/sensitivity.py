@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 from ..config import resolve
 from ..surface import Surface, admissibility
 from . import claims as claims_mod
-from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, execute_record, run_jobs
+from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, collect, execute_record, in_order, start_jobs
 
 N_DESIGNS = 32  # chosen: issue 13's floor, a power of two for the Sobol sequence
 SEED = 0  # chosen: the Sobol scrambling seed
@@ -195,9 +195,22 @@ def analyse(verdicts: list[list[str]], designs: list[Design], reference: list[st
 def run_family(reference: list[str], n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
                seed: int = 0, progress: bool = True, spread: list[dict] | None = None) -> dict[str, Any]:
     """Draw the family, run every design's cases and judge them: ``{"designs", "verdicts", "claims"}``."""
+    designs, total, results = start_family(n, workers, duration, seed)
+    return finish_family(designs, collect(results, total, progress, "sensitivity"), reference, spread)
+
+
+def start_family(n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
+                 seed: int = 0) -> tuple[list[Design], int, Iterator[dict]]:
+    """Draw the family and start its runs (:func:`.runs.start_jobs`): the designs, the number of runs, their records."""
     designs = family(n)
     jobs = [(s, duration, seed) for d in designs for s in design_specs(d)]
-    records = run_jobs(execute_record, jobs, workers, progress, "sensitivity", chunksize=4)
+    return designs, len(jobs), start_jobs(execute_record, jobs, workers, chunksize=4)
+
+
+def finish_family(designs: list[Design], records: list[dict], reference: list[str],
+                  spread: list[dict] | None = None) -> dict[str, Any]:
+    """Judge the runs of :func:`start_family`: ``{"designs", "verdicts", "claims", ...}``."""
+    records = in_order(records, [s for d in designs for s in design_specs(d)])
     by_design: dict[str, list[dict]] = {}
     for r in records:
         by_design.setdefault(r["variant"].split("-")[0], []).append(r)  # "sens0012" of "sens0012-printed-switching"

@@ -12,14 +12,14 @@ section's markdown and its ``(file, caption)`` pairs.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from ..outputs import write_figure
 from . import markdown as md
+from .runs import pool_map_async
 
 from ..controllers.swingup import UPRIGHT_TOL
 
@@ -57,12 +57,10 @@ def _one(args: tuple[str, str, str]) -> dict[str, Any]:
     return rec
 
 
-def _run_all(out: Path, workers: int) -> list[dict[str, Any]]:
-    jobs = [(c, p, str(out)) for c in CATCHERS for p in PLANTS]
-    if workers <= 1:
-        return [_one(j) for j in jobs]
-    with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-        return pool.map(_one, jobs)
+def start_runs(out_dir: str | Path, workers: int = 1) -> Callable[[], list[dict[str, Any]]]:
+    """Start the section's runs (:func:`.runs.pool_map_async`); returns the function that waits for their records."""
+    jobs = [(c, p, str(out_dir)) for c in CATCHERS for p in PLANTS]
+    return pool_map_async(_one, jobs, workers)
 
 
 def swingup_figure(recs: list[dict[str, Any]]):
@@ -105,7 +103,8 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
-def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) -> tuple[str, list[tuple[str, str]]]:
+def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True,
+                    runs: Callable[[], list[dict[str, Any]]] | None = None) -> tuple[str, list[tuple[str, str]]]:
     """Run the swing-ups and write the figure and video; return ``(markdown, [(file, caption), ...])``.
 
     Paths in the markdown and the list are relative to ``out_dir``.  Without an
@@ -113,7 +112,7 @@ def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) 
     """
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    recs = _run_all(out, workers)
+    recs = (runs or start_runs(out, workers))()
     by = {(r["catch"], r["plant"]): r for r in recs}
     made: list[tuple[str, str]] = []
     fig_name = "figures/swingup.png"
@@ -122,10 +121,10 @@ def swingup_section(out_dir: str | Path, workers: int = 1, videos: bool = True) 
                    "force and the pendulum's energy, both plants, first 10 s")
     made.append((fig_name, fig_caption))
     from .compare import compare_video
-    from .video import VideoSettings, optional_video
+    from .video import optional_video, report_settings
 
     dirs = [out / "runs" / run_id("iansmc", "mujoco"), out / "runs" / run_id("iansmc", "analytic")]
-    settings = VideoSettings(width=480, height=360, end=VIDEO_END, workers=workers)
+    settings = report_settings(end=VIDEO_END, workers=workers)
     why = optional_video(videos, out, "swingup_iansmc.mp4", lambda path: compare_video(dirs, path, settings, ghost=True))
     if why is None:
         made.append(("videos/swingup_iansmc.mp4",

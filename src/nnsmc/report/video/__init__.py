@@ -21,7 +21,8 @@ rasteriser (llvmpipe, measured here at 640x480): floor reflection is off (with
 a reflectance of 0.05 it is barely visible and draws the scene twice, about 3x
 the render time), and videos are drawn without multisampling (``samples=0``,
 1.7x faster; H.264 hides the difference; posters keep the twin's 4).  Shadows
-are kept.
+are kept by default (``shadows=False``, ``render --no-shadows``: about 2x faster,
+17.3 against 8.9 ms per 480x360 panel here; ``nnsmc reproduce`` draws its videos without them).
 
 The entry points are :func:`write_video`, :func:`render_frames` and
 :func:`write_poster`, driven by a :class:`Job` that :func:`make_job` builds from
@@ -44,13 +45,13 @@ from typing import Any
 _EXPORTS = {
     **dict.fromkeys((
         "FPS", "HEIGHT", "MAX_HEIGHT", "MAX_WIDTH", "WIDTH", "ARROW_CLIP", "ARROW_LENGTH", "ARROW_RGBA",
-        "CAMERA", "CHUNK", "FFMPEG_HINT", "GHOST_RGBA", "Job", "Panel", "RunRecord", "SAMPLES",
+        "CAMERA", "CHUNK", "FFMPEG_HINT", "GHOST_RGBA", "Job", "Panel", "REPORT_FPS", "RunRecord", "SAMPLES", "SHADOWS",
         "VideoSettings", "default_workers", "force_reference", "frame_times", "make_job", "make_panel",
-        "record_extent", "sample", "sample_column"), "settings"),
+        "record_extent", "report_settings", "sample", "sample_column"), "settings"),
     **dict.fromkeys(("Extent", "fit", "run_extent"), "camera"),
     **dict.fromkeys(("band_fraction", "caption_line_count", "caption_lines", "draw_caption", "title_band"),
                     "captions"),
-    **dict.fromkeys(("FrameRenderer", "iter_frames", "render_frames"), "frames"),
+    **dict.fromkeys(("FrameRenderer", "RenderPool", "iter_frames", "render_frames", "shared_render_pool"), "frames"),
     **dict.fromkeys(("FORMATS", "MOMENT_GAP", "VIDEO_SUFFIXES", "find_ffmpeg", "optional_video", "grid",
                      "poster_moments", "preflight", "render_run", "write_poster", "write_video"), "files"),
 }

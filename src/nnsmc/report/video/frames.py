@@ -8,6 +8,7 @@ import multiprocessing
 import os
 import queue
 import signal
+import tempfile
 from typing import Any, Iterator
 
 import numpy as np
@@ -68,6 +69,7 @@ class FrameRenderer:
                               "or libEGL (libegl1, --gl egl)") from None
         flags = self._renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(job.shadows)
 
     def _camera(self, model: Any, name: str, panel: Panel) -> Any:
         """``wide`` (the default): fixed, frames the whole run (:mod:`.camera`); ``free``: looks at
@@ -174,78 +176,179 @@ class FrameRenderer:
         return out
 
 
-def _worker(job: Job, tasks: Any, results: Any, workers: int) -> None:
-    """Worker process: one renderer, frames by chunks until the ``None`` sentinel."""
+def _worker(tasks: Any, results: Any, workers: int) -> None:
+    """Worker process: frames by chunks until the ``None`` sentinel, one renderer per job."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the workers
     # llvmpipe (Mesa's software rasteriser) starts one thread per core in every context;
     # share the cores between the workers instead (read when mujoco loads the GL library).
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
+    key, fr, ring = None, None, None
     try:
-        with FrameRenderer(job) as fr:
-            while True:
-                item = tasks.get()
-                if item is None:
-                    break
-                cid, lo, hi = item
-                block = np.zeros((hi - lo, *job.shape, 3), dtype=np.uint8)
-                for j, i in enumerate(range(lo, hi)):
-                    fr.frame(i, out=block[j])
-                results.put((cid, block, None))
+        while True:
+            item = tasks.get()
+            if item is None:
+                break
+            job_key, job, path, cid, lo, hi = item
+            if job_key != key:  # the next video: its own models, GL context and frame file
+                if fr is not None:
+                    fr.close()
+                key, fr, ring = job_key, None, None
+                fr = FrameRenderer(job)
+                ring = _ring(path, job)
+            block = ring[cid % len(ring)]
+            for j, i in enumerate(range(lo, hi)):
+                fr.frame(i, out=block[j])
+            results.put((job_key, cid, None))
     except BaseException as exc:  # reported to the parent, which raises it as one line
         kind = "input" if isinstance(exc, InputError) else "render"
         message = str(exc) if isinstance(exc, (InputError, RenderError)) else f"{type(exc).__name__}: {exc}"
-        results.put((-1, None, (kind, message)))
+        results.put((key, -1, (kind, message)))
+    finally:
+        if fr is not None:
+            fr.close()
+
+
+def _ring(path: str, job: Job, slots: int | None = None) -> np.ndarray:
+    """The frame file of a video mapped as ``slots`` chunks of :data:`CHUNK` frames (its size says how many)."""
+    frame = job.shape[0] * job.shape[1] * 3
+    if slots is None:
+        slots = os.path.getsize(path) // (CHUNK * frame)
+    return np.memmap(path, dtype=np.uint8, mode="r+", shape=(slots, CHUNK, *job.shape, 3))
+
+
+def _frame_file(nbytes: int) -> str:
+    """A new file of ``nbytes`` zero bytes, in memory (``/dev/shm``) where there is one."""
+    shm = "/dev/shm"
+    fd, path = tempfile.mkstemp(prefix="nnsmc-frames-", dir=shm if os.access(shm, os.W_OK) else None)
+    try:
+        os.ftruncate(fd, nbytes)
+    finally:
+        os.close(fd)
+    return path
+
+
+class RenderPool:
+    """Spawned render worker processes, started on first use and shared by the videos they render.
+
+    Starting a worker (a fresh interpreter importing mujoco and nnsmc) costs about
+    0.9 s here, more than the frames of a short video: a report that writes a dozen
+    videos starts its workers once (:func:`shared_render_pool`).  A video abandoned
+    half-way (an error, a closed generator) stops the workers; the next one starts them again.
+
+    Frames travel through a file both sides map (a ring of chunks, in ``/dev/shm`` where it
+    exists), not through a pipe: a worker draws into its chunk's slot and says so, and the
+    frames this process yields are views of that slot, valid until later chunks reuse it.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.workers = max(1, int(workers))
+        self._procs: list[Any] = []
+        self._tasks = self._results = None
+        self._count = 0  # jobs rendered: a job's key, so that no stale chunk is taken for another's
+
+    def _start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold a GL context
+        self._tasks, self._results = ctx.Queue(), ctx.Queue()
+        self._procs = [ctx.Process(target=_worker, args=(self._tasks, self._results, self.workers), daemon=True,
+                                   name=f"nnsmc-render-{w}") for w in range(self.workers)]
+        for p in self._procs:
+            p.start()
+
+    def frames(self, job: Job) -> Iterator[np.ndarray]:
+        """The frames of ``job`` in order (each valid until the next few are drawn: copy one to keep it)."""
+        if not self._procs:
+            self._start()
+        self._count += 1
+        key, n = self._count, len(job.times)
+        inflight = 2 * self.workers + 1  # chunks being drawn or waiting: a few per worker, not the whole video
+        chunks = [(lo, min(lo + CHUNK, n)) for lo in range(0, n, CHUNK)]
+        slots = min(inflight + 1, len(chunks))  # chunk c in slot c % slots, reused once c is consumed
+        path = _frame_file(slots * CHUNK * job.shape[0] * job.shape[1] * 3)
+        submitted = consumed = 0
+        done: set[int] = set()
+        finished = False
+        try:
+            ring = _ring(path, job, slots)
+            while consumed < len(chunks):
+                while submitted < len(chunks) and submitted - consumed < inflight:
+                    self._tasks.put((key, job, path, submitted, *chunks[submitted]))
+                    submitted += 1
+                if consumed in done:
+                    done.discard(consumed)
+                    lo, hi = chunks[consumed]
+                    block = ring[consumed % slots]
+                    consumed += 1
+                    yield from block[:hi - lo]
+                    continue
+                try:
+                    got, cid, err = self._results.get(timeout=0.5)
+                except queue.Empty:
+                    dead = [p for p in self._procs if p.exitcode is not None]
+                    if dead:
+                        raise RenderError(f"a render worker died (exit code {dead[0].exitcode})") from None
+                    continue
+                if err is not None:
+                    kind, message = err
+                    raise (InputError if kind == "input" else RenderError)(message)
+                if got == key:
+                    done.add(cid)
+            finished = True
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(path)  # the workers' maps of it go with their next video
+            if not finished:
+                self.close(kill=True)
+
+    def close(self, kill: bool = False) -> None:
+        """Stop the workers (``kill``: at once, without waiting for their queued chunks)."""
+        if not self._procs:
+            return
+        if kill:
+            self._tasks.cancel_join_thread()
+            for p in self._procs:
+                if p.is_alive():
+                    p.terminate()
+        else:
+            for _ in self._procs:
+                self._tasks.put(None)
+        for p in self._procs:
+            p.join(timeout=5 if kill else 30)
+            if p.is_alive():
+                p.terminate()
+        self._tasks.close()
+        self._results.close()
+        self._procs, self._tasks, self._results = [], None, None
+
+    def __enter__(self) -> "RenderPool":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close(kill=exc[0] is not None)
+
+
+_shared: RenderPool | None = None
+
+
+@contextlib.contextmanager
+def shared_render_pool(workers: int) -> Iterator[RenderPool]:
+    """Within the block every video rendered by worker processes uses one :class:`RenderPool` of ``workers``
+    (whatever worker count the video asks for)."""
+    global _shared
+    outer = _shared
+    with RenderPool(workers) as pool:
+        _shared = pool
+        try:
+            yield pool
+        finally:
+            _shared = outer
 
 
 def _parallel_frames(job: Job, workers: int) -> Iterator[np.ndarray]:
-    n = len(job.times)
-    chunks = [(c, lo, min(lo + CHUNK, n)) for c, lo in enumerate(range(0, n, CHUNK))]
-    ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold a GL context
-    tasks, results = ctx.Queue(), ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(job, tasks, results, workers), daemon=True, name=f"nnsmc-render-{w}")
-             for w in range(workers)]
-    for p in procs:
-        p.start()
-    submitted = consumed = 0
-    pending: dict[int, np.ndarray] = {}
-    finished = False
-    try:
-        while consumed < len(chunks):
-            # keep a few chunks in flight per worker, not the whole video in memory
-            while submitted < len(chunks) and submitted - consumed < 2 * workers + 1:
-                tasks.put(chunks[submitted])
-                submitted += 1
-            if consumed in pending:
-                block = pending.pop(consumed)
-                consumed += 1
-                yield from block
-                continue
-            try:
-                cid, block, err = results.get(timeout=0.5)
-            except queue.Empty:
-                dead = [p for p in procs if p.exitcode not in (None, 0)]
-                if dead:
-                    raise RenderError(f"a render worker died (exit code {dead[0].exitcode})") from None
-                continue
-            if err is not None:
-                kind, message = err
-                raise (InputError if kind == "input" else RenderError)(message)
-            pending[cid] = block
-        for _ in procs:
-            tasks.put(None)
-        for p in procs:
-            p.join(timeout=30)
-        finished = True
-    finally:
-        if not finished:
-            tasks.cancel_join_thread()
-            for p in procs:
-                if p.is_alive():
-                    p.terminate()
-            for p in procs:
-                p.join(timeout=5)
-        tasks.close()
-        results.close()
+    if _shared is not None:
+        yield from _shared.frames(job)
+        return
+    with RenderPool(workers) as pool:
+        yield from pool.frames(job)
 
 
 def iter_frames(job: Job, workers: int = 1, backend: str | None = None) -> Iterator[np.ndarray]:
@@ -253,7 +356,9 @@ def iter_frames(job: Job, workers: int = 1, backend: str | None = None) -> Itera
 
     Rendering stays in this process when ``workers`` is 1 and this process can
     use the chosen GL backend (mujoco not imported yet, or imported with it);
-    otherwise it goes to worker processes, which import mujoco afresh.
+    otherwise it goes to worker processes, which import mujoco afresh (those of
+    :func:`shared_render_pool` inside one).  A frame may be overwritten once later
+    ones are drawn: copy it to keep it (:func:`render_frames` does).
     """
     n = len(job.times)
     chosen = gl.select_backend(backend)

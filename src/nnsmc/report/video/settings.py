@@ -20,6 +20,7 @@ from .camera import Extent, model_extent, run_extent
 WIDTH, HEIGHT, FPS = 640, 480, 30.0
 CAMERA = "wide"  # fixed, frames the whole run (.camera); also "free" (follows the cart) and the model's "track"
 SAMPLES = 0  # multisample anti-aliasing of videos (the twin says 4): see the module docstring
+SHADOWS = True  # the sun's shadows (about half of a frame's time on llvmpipe; reproduce's videos leave them out)
 MAX_WIDTH, MAX_HEIGHT = 1920, 1080  # the twin's offscreen buffer (<global offwidth offheight>)
 ARROW_LENGTH = 0.6  # [m] of arrow for |u| = the run's 99th percentile of |u|
 ARROW_CLIP = 1.25  # longer forces are drawn at 1.25 x ARROW_LENGTH
@@ -136,6 +137,7 @@ class VideoSettings:
     workers: int = field(default_factory=default_workers)
     gl: str | None = None  # "osmesa", "egl" or None (gl.select_backend's rules)
     samples: int = SAMPLES  # multisampling (0 = off; posters use 4)
+    shadows: bool = SHADOWS
 
     def check(self) -> None:
         for name, limit in (("width", MAX_WIDTH), ("height", MAX_HEIGHT)):
@@ -151,6 +153,24 @@ class VideoSettings:
             raise InputError("camera name is empty")
         if self.samples not in (0, 2, 4, 8):
             raise InputError(f"samples = {self.samples!r} is not allowed: it must be 0, 2, 4 or 8")
+        if not isinstance(self.shadows, bool):
+            raise InputError(f"shadows = {self.shadows!r} is not allowed: it must be True or False")
+
+
+REPORT_FPS = 25.0  # chosen: the frame rate of nnsmc reproduce's videos
+
+
+def report_settings(panels: int = 1, **overrides: Any) -> "VideoSettings":
+    """The settings of a video ``nnsmc reproduce`` writes with ``panels`` panels side by side.
+
+    ``chosen``, for the report's time on a CPU renderer (a dozen videos; measured on llvmpipe):
+    no shadows (8.9 against 17.3 ms per 480x360 panel), :data:`REPORT_FPS` frames a second,
+    480x360 for one panel and 400x300 a panel for several (a 3-panel comparison costs 0.66x
+    its 480x360, 30 fps version).  ``nnsmc render`` redraws any of the report's runs at its own
+    defaults (640x480, 30 fps, shadows).
+    """
+    size = {"width": 480, "height": 360} if panels <= 1 else {"width": 400, "height": 300}
+    return VideoSettings(**{**size, "fps": REPORT_FPS, "shadows": False, **overrides})
 
 
 @dataclass
@@ -186,6 +206,7 @@ class Job:
     fps: float
     cols: int = 1
     samples: int = SAMPLES
+    shadows: bool = SHADOWS
     labels: list[str] | None = None  # (n_frames,) what each frame shows, first in its caption (a poster)
 
     @property
@@ -329,6 +350,7 @@ def make_job(records: Sequence[RunRecord], settings: VideoSettings | None = None
     cols = n if n <= 3 else math.ceil(math.sqrt(n))
     u_ref = force_reference(list(records) + ([ghost] if ghost is not None else []), start, max(end, start))
     return Job(panels=panels, times=times, width=settings.width, height=settings.height,
-               camera=settings.camera, u_ref=u_ref, fps=float(settings.fps), cols=cols, samples=settings.samples)
+               camera=settings.camera, u_ref=u_ref, fps=float(settings.fps), cols=cols, samples=settings.samples,
+               shadows=settings.shadows)
 
 
