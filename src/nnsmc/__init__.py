@@ -11,7 +11,7 @@ Python API::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from .versions import VERSION as __version__
 
 from .config import RunConfig, resolve  # noqa: E402
 from .errors import InputError, ModelError, NnsmcError, RunFailed  # noqa: E402

@@ -392,14 +392,9 @@ def _identify(cfg: RunConfig, cls: Any) -> None:
     """
     mj = cfg.mujoco
     names = (mj["slider"].value, mj["hinge"].value, mj["actuator"].value)
-    if cfg.system == systems.DEFAULT:
-        from .plants.identify import identify  # imports mujoco: only for a model file
+    from .plants.identify_family import identify_for_run  # imports mujoco: only for a model file
 
-        ident = identify(mj["model"].value, *names)
-    else:  # slider and hinge name the actuated and the passive joint
-        from .plants.identify_family import identify_system_file
-
-        ident = identify_system_file(mj["model"].value, cfg.system, *names)
+    ident = identify_for_run(mj["model"].value, cfg.system, *names)  # slider, hinge: the actuated, the passive joint
     cfg.identification = ident
     for name, value in ident.params.as_dict().items():
         if name in cfg.nominal and cfg.nominal[name].source != "user":

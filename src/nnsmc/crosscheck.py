@@ -18,7 +18,6 @@ import numpy as np
 
 from . import systems
 from .config import resolve
-from .model import CartPoleParams
 from .plant_compare import trajectory_differences
 from .runner import run
 
@@ -45,22 +44,19 @@ OPEN_LOOP_CASES = (
 
 
 def sine_amplitude(system: str) -> float:
-    """The open-loop sine's amplitude: the paper's 5 N on the cart-pendulum, a fifth of the actuator
-    limit on a system that has one (else 5 in its input's unit)."""
-    s = systems.get(system)
-    return 5.0 if s.u_max is None or system == systems.DEFAULT else round(0.2 * s.u_max, 6)
+    """The open-loop sine's amplitude (:attr:`nnsmc.systems.System.sine_amplitude`): the paper's 5 N on
+    the cart-pendulum, a fifth of the actuator limit on a system that has one (else 5 in its input's unit)."""
+    return systems.get(system).sine_amplitude
 
 
 def open_loop_cases(system: str = systems.DEFAULT) -> tuple[Case, ...]:
     """:data:`OPEN_LOOP_CASES` for ``system``: the sine scaled (:func:`sine_amplitude`), and every case
     started from the cart-pendulum's tilt ``x0 = (0, 0, 0.1, 0)`` (the crane's default start hangs still)."""
-    if system == systems.DEFAULT:
-        return OPEN_LOOP_CASES
-    a = sine_amplitude(system)
-    unit = systems.get(system).input[1]
-    return tuple(Case(c.name.replace("5 N", f"{a:g} {unit}"), c.controller, c.scenario, c.duration,
-                      tuple((k, a if k == "amplitude" else v) for k, v in c.sets) + (("x0", "0,0,0.1,0"),),
-                      c.mass_scale)
+    s = systems.get(system)
+    a = s.sine_amplitude
+    start = () if s.x0 == ((0.0, 0.0, 0.1, 0.0), "paper") else (("x0", "0,0,0.1,0"),)  # the paper's start
+    return tuple(Case(c.name.replace("5 N", f"{a:g} {s.input[1]}"), c.controller, c.scenario, c.duration,
+                      tuple((k, a if k == "amplitude" else v) for k, v in c.sets) + start, c.mass_scale)
                  for c in OPEN_LOOP_CASES)
 
 
@@ -157,11 +153,10 @@ def crosscheck(cases: Iterable[Case] | None = None, closed_loop: Iterable[Case] 
             progress(case.name + " (Euler)")
     sysm = systems.get(system)
     base = sysm.nominal()
-    report["dynamics"] = {"paper" if system == systems.DEFAULT else "default": dynamics_check(base, seed=seed),
+    report["dynamics"] = {sysm.nominal_name: dynamics_check(base, seed=seed),
                           "mass x1.2": dynamics_check(base.scaled(1.2), seed=seed + 1)}
-    if system == systems.DEFAULT:
-        report["dynamics"]["distributed pole (J=0.01, l=0.2)"] = dynamics_check(CartPoleParams(J=0.01, l=0.2),
-                                                                              seed=seed + 2)
+    for k, (name, values) in enumerate(sysm.check_params.items()):
+        report["dynamics"][name] = dynamics_check(sysm.nominal(**values), seed=seed + 2 + k)
     for r in report["trajectories"]:
         # every row compared (a NaN row is skipped by the differences, so it must fail here), the same outcome
         whole = r["rows_compared"] == r["rows"]["analytic"] == r["rows"]["mujoco"]

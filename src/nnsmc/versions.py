@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import platform
 
+VERSION = "0.1.0"  # nnsmc's (pyproject.toml says the same; ``nnsmc.__version__``)
+
 
 def versions() -> dict[str, str]:
     import mujoco
     import numpy
 
-    from . import __version__
-
-    return {"nnsmc": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
+    return {"nnsmc": VERSION, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
             "python": platform.python_version()}

@@ -26,7 +26,7 @@ from .. import kernels
 from ..model import State
 from ..params import Param
 from .limits import U_MAX_PARAM
-from ..tuning import Tunable, tuned_design
+from .tuned import Tunable, tuned_design
 from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, HierarchicalSMC
 
 

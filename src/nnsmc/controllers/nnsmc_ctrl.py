@@ -40,7 +40,7 @@ from .base import Controller
 from .rbf import grid_centres
 from .smc import DEFAULT_SURFACE, PAPER_SURFACE, SMC_ETA, SURFACE_PARAMS, default_gain_at_upright
 from ..surface import Surface
-from ..tuning import Tunable, tuned_design
+from .tuned import Tunable, tuned_design
 
 
 class NNSMC(Controller):

@@ -732,3 +732,22 @@ def identify_system_file(path: str | Path, system: str, actuated: str | None = N
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelError(f"cannot compile MJCF {path}: {first}") from None
     return identify_system(model, system, actuated, passive, actuator)
+
+
+def identify_for_run(source: Any, system: str, actuated: str | None = None, passive: str | None = None,
+                     actuator: str | None = None) -> Any:
+    """The identification a run of ``system`` uses for an MJCF file or a compiled model (``source``):
+    the cart-pendulum's own :class:`nnsmc.plants.identify.Identification` where the system declares
+    it (:attr:`nnsmc.systems.System.own_identification`), else :func:`identify_system` (``_file``)."""
+    own = systems.get(system).own_identification
+    if isinstance(source, (str, Path)):
+        if own:
+            from .identify import identify
+
+            return identify(source, actuated, passive, actuator)
+        return identify_system_file(source, system, actuated, passive, actuator)
+    if own:
+        from .identify import identify_model
+
+        return identify_model(source, actuated, passive, actuator)
+    return identify_system(source, system, actuated, passive, actuator)

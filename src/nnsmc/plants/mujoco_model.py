@@ -201,6 +201,7 @@ def build_model(params: Any, dt: float = 0.001, yd: float = 2.0, path: str | Pat
     here in place instead of parsing the file again (for many models).
     """
     from .. import systems
+    from .identify_family import identify_for_run
 
     _check_dt(dt)
     system = systems.of(params)
@@ -242,8 +243,7 @@ def build_foreign_model(path: str | Path, dt: float = 0.001, integrator: str = "
         Of the compiled model (mass error included): addresses, signs, equilibrium offsets, actuator.
     """
     from .. import systems
-    from .identify import identify_model
-    from .identify_family import identify_system
+    from .identify_family import identify_for_run
 
     _check_dt(dt)
     if integrator not in INTEGRATORS:
@@ -265,9 +265,7 @@ def build_foreign_model(path: str | Path, dt: float = 0.001, integrator: str = "
         model.body_inertia[1:] *= mass_scale
         model.dof_armature[:] *= mass_scale
         mujoco.mj_setConst(model, mujoco.MjData(model))  # derived constants (subtree masses, invweight0)
-    if system == systems.DEFAULT:  # the cart-pendulum's own record (nnsmc.plants.identify), as before the family
-        return model, identify_model(model, slider, hinge, actuator)
-    return model, identify_system(model, system, slider, hinge, actuator)
+    return model, identify_for_run(model, system, slider, hinge, actuator)
 
 
 def full_mass_matrix(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

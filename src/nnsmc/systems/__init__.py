@@ -197,6 +197,32 @@ class System:
     def apply_params(self, spec: Any, p: Any) -> None:
         self.mod.apply_params(spec, p)
 
+    # --- what the harness adds per system --------------------------------------------
+    @property
+    def sine_amplitude(self) -> float:
+        """The open-loop sine's amplitude: the module's (the paper's 5 N on the cart-pendulum), else a
+        fifth of the actuator limit (5 in the input's unit without one)."""
+        own = getattr(self.mod, "SINE_AMPLITUDE", None)
+        if own is not None:
+            return float(own)
+        return 5.0 if self.u_max is None else round(0.2 * self.u_max, 6)
+
+    @property
+    def nominal_name(self) -> str:
+        """What its nominal parameters are called in reports: ``paper`` for the paper's cart-pendulum, else ``default``."""
+        return getattr(self.mod, "NOMINAL_NAME", "default")
+
+    @property
+    def check_params(self) -> dict[str, dict[str, float]]:
+        """Parameter sets the cross-check's dynamics check adds to the nominal and x1.2 ones (name: values)."""
+        return dict(getattr(self.mod, "CHECK_PARAMS", {}))
+
+    @property
+    def own_identification(self) -> bool:
+        """An MJCF of it is identified into the cart-pendulum's own record (:mod:`nnsmc.plants.identify`)
+        rather than the family's (:mod:`nnsmc.plants.identify_family`)."""
+        return bool(getattr(self.mod, "OWN_IDENTIFICATION", False))
+
     def as_json(self) -> dict[str, Any]:
         """What ``nnsmc systems --json`` prints of it."""
         eq_x = [0.0, 0.0, 0.0, 0.0]

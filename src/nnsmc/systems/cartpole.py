@@ -26,6 +26,11 @@ U_MAX = None  # the paper gives no actuator limit (the MJCF's motor has no ctrlr
 QPOS = (0, 1)
 MODEL_FILE = "cartpole.xml"
 NATIVE_DESIGNS = True  # the controllers' own designs (default, paper, tuned) are written for it
+OWN_IDENTIFICATION = True  # an MJCF of it is identified by nnsmc.plants.identify (its Identification record)
+SINE_AMPLITUDE = 5.0  # [N] the paper's open-loop sine (section 6)
+NOMINAL_NAME = "paper"  # what its nominal parameters are called in reports (the paper's M, m, L)
+# the cross-check's dynamics cases beyond the nominal and x1.2 masses: a pole with its own inertia
+CHECK_PARAMS = {"distributed pole (J=0.01, l=0.2)": {"J": 0.01, "l": 0.2}}
 Params = CartPoleParams
 POINT_INERTIA = 1e-12  # MuJoCo rejects a body with exactly zero inertia (relative error 6e-12 in m L^2)
 

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-import numpy as np
 
 from .. import kernels
 from . import twolink
@@ -40,46 +39,9 @@ class Params(TwoLinkParams):
     """The pendubot's physical parameters: those of :class:`nnsmc.systems.twolink.TwoLinkParams`."""
 
 
-def terms_closed(k0: float, k1: float, k2: float, k3: float, k4: float,
-                 x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]:
-    """``(f1, f2, b1, b2)`` with ``x2' = f1 + b1 u`` (shoulder) and ``x4' = f2 + b2 u`` (elbow).
-
-    The compiled core's own closed form (:func:`nnsmc.kernels.system_terms`, kind
-    ``kernels.DYN_PENDUBOT``, derived in docs/systems/), so that the tests' symbolic check of
-    this function checks the arithmetic every plant step and law uses: one definition.
-    """
-    f1, f2, b1, q = kernels.system_terms(kernels.DYN_PENDUBOT, k0, k1, k2, k3, k4, x1, x2, x3, x4,
-                                         math.sin(x3), math.cos(x3))
-    return f1, f2, b1, -q
-
-def mass_matrix(p: TwoLinkParams, x: Sequence[float]) -> np.ndarray:
-    """``M`` in the order (actuated q1, passive q2)."""
-    _, _, q2, _ = twolink.state_vector(x)
-    return twolink.joint_mass_matrix(p, q2)
-
-
-def bias(p: TwoLinkParams, x: Sequence[float]) -> np.ndarray:
-    """``h`` with ``M [x2', x4'] + h = [u, 0]``, order (q1, q2)."""
-    q1, q1d, q2, q2d = twolink.state_vector(x)
-    return twolink.joint_bias(p, q1, q2, q1d, q2d)
-
-
-def energy(p: TwoLinkParams, x: Sequence[float]) -> float:
-    """Kinetic plus potential energy [J] (potential zero at the shoulder's height)."""
-    q1, q1d, q2, q2d = twolink.state_vector(x)
-    return twolink.joint_energy(p, q1, q2, q1d, q2d)
-
-
-def apply_params(spec: "mujoco.MjSpec", p: TwoLinkParams) -> None:  # noqa: F821
-    """Write ``p`` into the parsed ``models/pendubot.xml`` (:func:`nnsmc.systems.twolink.apply_params`)."""
-    twolink.apply_params(spec, p)
-
-
-
-
-def linearise(p: TwoLinkParams) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` at the upright ``x = 0, u = 0`` in closed form (:func:`nnsmc.systems.twolink.linearise`)."""
-    return twolink.linearise(p, (0, 1))
+# the closed form and the state's joint order (QPOS: the twin lists the joints in joint order)
+terms_closed, mass_matrix, bias, energy, linearise = twolink.Drive(kernels.DYN_PENDUBOT, QPOS).interface()
+apply_params = twolink.apply_params  # the parsed models/pendubot.xml
 
 # --- swing-up (optional, docs/systems/twolink.md) ------------------------------------------------
 SWINGUP_GAINS: dict[str, Param] = {

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -184,6 +184,68 @@ def linearise(p: TwoLinkParams, order: tuple[int, int]) -> tuple[np.ndarray, np.
     A = np.array([[0.0, 1.0, 0.0, 0.0], [k[0, 0], 0.0, k[0, 1], 0.0],
                   [0.0, 0.0, 0.0, 1.0], [k[1, 0], 0.0, k[1, 1], 0.0]])
     return A, np.array([0.0, inv[0, 0], 0.0, inv[1, 0]])
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Which joint the motor drives: the pendubot's shoulder or the acrobot's elbow.
+
+    ``kind`` is the closed form of :func:`nnsmc.kernels.system_terms` (``DYN_PENDUBOT`` or
+    ``DYN_ACROBOT``); ``order`` the (actuated, passive) joint indices in joint order (0 shoulder,
+    1 elbow), so that the state is ``x = (q_a, q_a', q_p, q_p')``.  The methods are the system
+    module's interface (:mod:`nnsmc.systems`), written once for both.
+    """
+
+    kind: int
+    order: tuple[int, int]
+
+    def interface(self) -> tuple[Any, Any, Any, Any, Any]:
+        """The module functions ``(terms_closed, mass_matrix, bias, energy, linearise)``."""
+        return self.terms_closed, self.mass_matrix, self.bias, self.energy, self.linearise
+
+    def joints(self, x: Sequence[float]) -> tuple[float, float, float, float]:
+        """``(q1, q2, q1', q2')`` in joint order from the state ``x``."""
+        a, a_dot, p, p_dot = state_vector(x)
+        return (a, p, a_dot, p_dot) if self.order == (0, 1) else (p, a, p_dot, a_dot)
+
+    @property
+    def terms_closed(self) -> Any:
+        """The module's ``terms_closed``: a plain function (numba compiles it) of the drive's kind."""
+        from .. import kernels
+
+        kind = self.kind
+
+        def terms_closed(k0: float, k1: float, k2: float, k3: float, k4: float,
+                         x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]:
+            """``(f1, f2, b1, b2)`` with ``x2' = f1 + b1 u`` (actuated) and ``x4' = f2 + b2 u`` (passive).
+
+            The compiled core's own closed form (derived in docs/systems/twolink.md), so that the
+            tests' symbolic check of this function checks the arithmetic every plant step and law
+            uses: one definition.
+            """
+            f1, f2, b1, q = kernels.system_terms(kind, k0, k1, k2, k3, k4, x1, x2, x3, x4,
+                                                 math.sin(x3), math.cos(x3))
+            return f1, f2, b1, -q
+
+        return terms_closed
+
+    def mass_matrix(self, p: TwoLinkParams, x: Sequence[float]) -> np.ndarray:
+        """``M`` in the state's order (actuated, passive)."""
+        m = joint_mass_matrix(p, self.joints(x)[1])
+        return m if self.order == (0, 1) else m[::-1, ::-1].copy()
+
+    def bias(self, p: TwoLinkParams, x: Sequence[float]) -> np.ndarray:
+        """``h`` with ``M [x2', x4'] + h = [u, 0]``, in the state's order."""
+        h = joint_bias(p, *self.joints(x))
+        return h if self.order == (0, 1) else h[::-1].copy()
+
+    def energy(self, p: TwoLinkParams, x: Sequence[float]) -> float:
+        """Kinetic plus potential energy [J] (potential zero at the shoulder's height)."""
+        return joint_energy(p, *self.joints(x))
+
+    def linearise(self, p: TwoLinkParams) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` at the upright ``x = 0, u = 0`` in closed form (:func:`linearise`)."""
+        return linearise(p, self.order)
 
 
 def state_vector(x: Sequence[float]) -> tuple[float, float, float, float]:
