@@ -53,8 +53,24 @@ MASS_MATRIX_TOL = 1e-8
 CHECK_ANGLES = (0.0, 0.3, -0.7, 1.2, math.pi / 2, 2.5)
 
 
+class ControlMap:
+    """What both identification records share (this one and
+    :class:`nnsmc.plants.identify_family.FamilyIdentification`): the actuator's ``ctrl`` for an input."""
+
+    force_per_ctrl: float
+    ctrlrange: tuple[float, float] | None
+
+    def ctrl(self, u: float) -> float:
+        """The ``ctrl`` value that applies the input ``u`` along ``x1`` (a force [N] or a torque [N m]),
+        clipped to ``ctrlrange``."""
+        a = u / self.force_per_ctrl
+        if self.ctrlrange is not None:
+            a = min(max(a, self.ctrlrange[0]), self.ctrlrange[1])
+        return a
+
+
 @dataclass(frozen=True)
-class Identification:
+class Identification(ControlMap):
     """What :func:`identify_model` found.
 
     Attributes
@@ -143,13 +159,6 @@ class Identification:
         theta = math.remainder(s * (float(qpos[self.hinge_qpos]) - self.upright_qpos), 2.0 * math.pi)
         return (float(qpos[self.slider_qpos]), float(qvel[self.slider_dof]), theta, s * float(qvel[self.hinge_dof]))
 
-    def ctrl(self, u: float) -> float:
-        """The ``ctrl`` value that applies the force ``u`` [N], clipped to ``ctrlrange``."""
-        a = u / self.force_per_ctrl
-        if self.ctrlrange is not None:
-            a = min(max(a, self.ctrlrange[0]), self.ctrlrange[1])
-        return a
-
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (``params`` as :meth:`CartPoleParams.as_dict`)."""
         out = asdict(self)
@@ -157,7 +166,8 @@ class Identification:
         return out
 
 
-def _name(model: mujoco.MjModel, objtype: mujoco.mjtObj, i: int) -> str:
+def object_name(model: mujoco.MjModel, objtype: mujoco.mjtObj, i: int) -> str:
+    """The name of object ``i`` of ``objtype`` ("" if it has none)."""
     return mujoco.mj_id2name(model, objtype, i) or ""
 
 
@@ -188,7 +198,7 @@ def _find_actuator(model: mujoco.MjModel, name: str | None, slider: int) -> int:
             raise ModelError(f"expected exactly one actuator on the slider, found {len(candidates)}; name it explicitly")
     aid = candidates[0]
     if model.actuator_trntype[aid] != mujoco.mjtTrn.mjTRN_JOINT or model.actuator_trnid[aid, 0] != slider:
-        raise ModelError(f"actuator {_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, aid)!r} does not act on the slider")
+        raise ModelError(f"actuator {object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, aid)!r} does not act on the slider")
     is_motor = (model.actuator_dyntype[aid] == mujoco.mjtDyn.mjDYN_NONE
                 and model.actuator_gaintype[aid] == mujoco.mjtGain.mjGAIN_FIXED
                 and (model.actuator_biastype[aid] == mujoco.mjtBias.mjBIAS_NONE
@@ -206,7 +216,8 @@ def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
     return root == 0
 
 
-def _limits(limited: bool, lohi: np.ndarray) -> tuple[float, float] | None:
+def range_of(limited: bool, lohi: np.ndarray) -> tuple[float, float] | None:
+    """A joint's or an actuator's ``(low, high)`` range, or None when it is not limited."""
     return (float(lohi[0]), float(lohi[1])) if limited else None
 
 
@@ -331,8 +342,8 @@ def identify_model(model: Any, slider: str | None = None, hinge: str | None = No
     k = float(model.actuator_gainprm[act, 0]) * gear
     if k == 0.0:
         raise ModelError("the slider's actuator has zero gain")
-    ctrlrange = _limits(bool(model.actuator_ctrllimited[act]), model.actuator_ctrlrange[act])
-    forcerange = _limits(bool(model.actuator_forcelimited[act]), model.actuator_forcerange[act])
+    ctrlrange = range_of(bool(model.actuator_ctrllimited[act]), model.actuator_ctrlrange[act])
+    forcerange = range_of(bool(model.actuator_forcelimited[act]), model.actuator_forcerange[act])
     u_max: float | None = None
     if ctrlrange is not None:
         lo, hi = sorted((ctrlrange[0] * k, ctrlrange[1] * k))
@@ -350,9 +361,9 @@ def identify_model(model: Any, slider: str | None = None, hinge: str | None = No
 
     return Identification(
         params=params,
-        slider=_name(model, mujoco.mjtObj.mjOBJ_JOINT, js),
-        hinge=_name(model, mujoco.mjtObj.mjOBJ_JOINT, jh),
-        actuator=_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, act),
+        slider=object_name(model, mujoco.mjtObj.mjOBJ_JOINT, js),
+        hinge=object_name(model, mujoco.mjtObj.mjOBJ_JOINT, jh),
+        actuator=object_name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, act),
         slider_qpos=int(model.jnt_qposadr[js]), hinge_qpos=int(model.jnt_qposadr[jh]),
         slider_dof=ds, hinge_dof=dh, actuator_id=act,
         cart_mass=cart_mass, pole_mass=m, com_distance=l, pole_inertia=J,
@@ -361,7 +372,7 @@ def identify_model(model: Any, slider: str | None = None, hinge: str | None = No
         gravity=g,
         slider_damping=float(model.dof_damping[ds]), hinge_damping=float(model.dof_damping[dh]),
         slider_armature=arm_s, hinge_armature=arm_h,
-        slider_range=_limits(bool(model.jnt_limited[js]), model.jnt_range[js]),
+        slider_range=range_of(bool(model.jnt_limited[js]), model.jnt_range[js]),
         timestep=float(model.opt.timestep),
         mass_matrix_rel_err=err,
     )

@@ -42,6 +42,7 @@ import numpy as np
 
 from .. import systems
 from ..errors import ModelError
+from .identify import ControlMap, object_name, range_of
 
 FAMILY = ("cartpole", "crane", "furuta", "pendubot", "acrobot")
 # Chosen: axes must be parallel or perpendicular to this tolerance (cosines, or sines, of angles).
@@ -61,7 +62,7 @@ _HINGE, _SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLI
 
 
 @dataclass(frozen=True)
-class FamilyIdentification:
+class FamilyIdentification(ControlMap):
     """What :func:`identify_system` found.
 
     Attributes
@@ -166,13 +167,6 @@ class FamilyIdentification:
         return (self.actuated_offset + sa * float(x[0]), self.passive_offset + sp * float(x[2]),
                 sa * float(x[1]), sp * float(x[3]))
 
-    def ctrl(self, u: float) -> float:
-        """The ``ctrl`` that applies ``u`` [N or N m] along ``x1``, clipped to ``ctrlrange``."""
-        a = u / self.force_per_ctrl
-        if self.ctrlrange is not None:
-            a = min(max(a, self.ctrlrange[0]), self.ctrlrange[1])
-        return a
-
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (``params`` as its ``as_dict()``)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -183,10 +177,6 @@ class FamilyIdentification:
 
 
 # --- reading the model ----------------------------------------------------------------------
-def _name(model: mujoco.MjModel, objtype: mujoco.mjtObj, i: int) -> str:
-    return mujoco.mj_id2name(model, objtype, i) or ""
-
-
 def _unit(v: np.ndarray) -> np.ndarray:
     return np.asarray(v, dtype=float) / float(np.linalg.norm(v))
 
@@ -267,7 +257,7 @@ def _joint_by_name(model: mujoco.MjModel, name: str) -> int:
 
 
 def _jname(model: mujoco.MjModel, j: int) -> str:
-    return repr(_name(model, _J, j) or f"#{j}")
+    return repr(object_name(model, _J, j) or f"#{j}")
 
 
 def _check_roles(model: mujoco.MjModel, system: str, actuated: int, passive: int, names: tuple[str | None, str | None],
@@ -551,7 +541,7 @@ def _actuator(model: mujoco.MjModel, system: str, name: str | None, actuated: in
                                  f"{_jname(model, actuated)}, found {len(mine)}; name it explicitly")
         else:
             aid = mine[0]
-    aname = _name(model, _A, aid) or f"#{aid}"
+    aname = object_name(model, _A, aid) or f"#{aid}"
     if on(aid) == passive:
         raise ModelError(f"actuator {aname!r} drives {_jname(model, passive)}, the passive joint of this {system}; "
                          f"its motor must drive {_jname(model, actuated)}")
@@ -560,7 +550,7 @@ def _actuator(model: mujoco.MjModel, system: str, name: str | None, actuated: in
     for a in range(model.nu):
         if a != aid and (on(a) == passive or not _is_motor(model, a)):
             where = _jname(model, on(a)) if on(a) >= 0 else "no joint"
-            raise ModelError(f"{_a(system)} has one input: actuator {_name(model, _A, a) or a!r} (on {where}) would "
+            raise ModelError(f"{_a(system)} has one input: actuator {object_name(model, _A, a) or a!r} (on {where}) would "
                              f"be a second one that drives the passive joint or pushes at ctrl = 0")
     if not _is_motor(model, aid):
         raise ModelError(f"actuator {aname!r} is not a motor (force = gain x gear x ctrl, no dynamics, no bias)")
@@ -572,10 +562,6 @@ def _is_motor(model: mujoco.MjModel, a: int) -> bool:
                 and model.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
                 and (model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE
                      or not np.any(model.actuator_biasprm[a, :3])))
-
-
-def _limits(limited: bool, lohi: np.ndarray) -> tuple[float, float] | None:
-    return (float(lohi[0]), float(lohi[1])) if limited else None
 
 
 # --- the check ------------------------------------------------------------------------------
@@ -676,9 +662,9 @@ def identify_system(model: Any, system: str, actuated: str | None = None, passiv
     gain = float(model.actuator_gainprm[aid, 0])
     k = found.signs[0] * gear * gain
     if k == 0.0:
-        raise ModelError(f"actuator {_name(model, _A, aid)!r} has zero gain or gear")
-    ctrlrange = _limits(bool(model.actuator_ctrllimited[aid]), model.actuator_ctrlrange[aid])
-    forcerange = _limits(bool(model.actuator_forcelimited[aid]), model.actuator_forcerange[aid])
+        raise ModelError(f"actuator {object_name(model, _A, aid)!r} has zero gain or gear")
+    ctrlrange = range_of(bool(model.actuator_ctrllimited[aid]), model.actuator_ctrlrange[aid])
+    forcerange = range_of(bool(model.actuator_forcelimited[aid]), model.actuator_forcerange[aid])
     u_max: float | None = None
     if ctrlrange is not None:
         lo, hi = sorted((ctrlrange[0] * k, ctrlrange[1] * k))
@@ -698,7 +684,7 @@ def identify_system(model: Any, system: str, actuated: str | None = None, passiv
     return FamilyIdentification(
         system=system, params=found.params,
         constants=tuple(float(c) for c in found.constants),  # type: ignore[arg-type]
-        actuated=_name(model, _J, ja), passive=_name(model, _J, jp), actuator=_name(model, _A, aid),
+        actuated=object_name(model, _J, ja), passive=object_name(model, _J, jp), actuator=object_name(model, _A, aid),
         actuated_qpos=qa, passive_qpos=qp, actuated_dof=da, passive_dof=dp,
         actuated_sign=int(found.signs[0]), passive_sign=int(found.signs[1]),
         actuated_offset=float(found.offsets[0]), passive_offset=float(found.offsets[1]),
@@ -707,8 +693,8 @@ def identify_system(model: Any, system: str, actuated: str | None = None, passiv
         ctrlrange=ctrlrange, forcerange=forcerange, u_max=u_max,
         actuated_damping=float(model.dof_damping[da]), passive_damping=float(model.dof_damping[dp]),
         actuated_armature=float(model.dof_armature[da]), passive_armature=float(model.dof_armature[dp]),
-        actuated_range=_limits(bool(model.jnt_limited[ja]), model.jnt_range[ja]),
-        passive_range=_limits(bool(model.jnt_limited[jp]), model.jnt_range[jp]),
+        actuated_range=range_of(bool(model.jnt_limited[ja]), model.jnt_range[ja]),
+        passive_range=range_of(bool(model.jnt_limited[jp]), model.jnt_range[jp]),
         gravity=g, timestep=float(model.opt.timestep),
         mass_matrix_rel_err=err_m, bias_rel_err=err_h, notes=found.notes,
     )
