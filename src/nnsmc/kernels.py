@@ -13,7 +13,9 @@ sweep:
   inlined into :func:`law` (every trial of a batch: a sweep) and into its one-trial
   entry (``smc_one``, ...: the controller of ``nnsmc run``, which also gets the
   signals; :func:`law_one` dispatches to them), so a sweep trial and its single run
-  compute the same forces;
+  compute the same forces; a law's parameter vector ``P`` has named slots
+  (:data:`SMC_P`, :data:`IANSMC_P`, ...: ``P[IANSMC_P.eta1]``), which the controllers
+  fill by name (:func:`law_params`);
 * the streaming metrics (:func:`confirm`) and the checks;
 * the compiled closed loops: a sweep's MuJoCo groups (:func:`step_all`, :func:`law`,
   :func:`run_steps`) and ``nnsmc run``'s one trial on either plant (:func:`run_one`);
@@ -34,6 +36,7 @@ propagate NaN, so a non-finite force is caught by the loop.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from llvmlite import ir
@@ -615,6 +618,31 @@ WARNED = 4  # MuJoCo counted a warning in step k - 1 (run_one: nnsmc run's plant
 # law kinds of :func:`law` (BatchController.fast)
 LAW_NONE, LAW_SINE, LAW_SMC, LAW_IANSMC, LAW_NNSMC, LAW_LQR, LAW_STSMC = range(7)
 
+
+def _slots(name: str, names: tuple[str, ...]) -> tuple:
+    """The named slots of a law's parameter vector ``P``: ``SLOTS.phi`` is phi's index (a compile-time constant)."""
+    return namedtuple(name, names)(*range(len(names)))
+
+
+# Each law's parameters by name: what a controller's ``law_spec`` writes (:func:`law_params`) and
+# :func:`law` and :func:`law_one` read, one layout for both.
+SINE_P = _slots("SineP", ("amplitude", "omega"))
+SMC_P = _slots("SmcP", ("neg_eta", "phi", "use_sign", "u_max"))
+IANSMC_P = _slots("IansmcP", SMC_P._fields + ("eta1", "eta2", "eta3", "sign_dt", "sigma_min"))
+NNSMC_P = _slots("NnsmcP", ("neg_K", "phi", "use_sign", "dt", "gamma", "started", "model_target"))
+LQR_P = _slots("LqrP", ("yd", "e_max", "u_max", "r", "dt"))
+STSMC_P = _slots("StsmcP", ("neg_k1", "k2", "dt", "u_max"))
+LAW_P = (_slots("NoneP", ()), SINE_P, SMC_P, IANSMC_P, NNSMC_P, LQR_P, STSMC_P)  # by law kind
+
+
+def law_params(kind: int, **values: float) -> np.ndarray:
+    """The parameter vector ``P`` of a law of ``kind`` from its named values (every slot, no other name)."""
+    names = LAW_P[kind]._fields
+    if set(values) != set(names):
+        raise ValueError(f"law {kind}: parameters {sorted(values)} are not its slots {list(names)}")
+    return np.array([float(values[n]) for n in names])
+
+
 @intrinsic
 def native_call2(typingctx, fn, a, b):
     """``fn(a, b)`` for a C function ``void fn(void*, void*)`` at address ``fn``."""
@@ -662,33 +690,41 @@ def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
     the one-trial entries (:func:`law_one`), so a batch's forces and states are its single runs'.
     """
     n = out.shape[0]
-    use_sign = P[2] != 0.0
     if kind == LAW_NONE:
         for i in range(n):
             out[i] = 0.0
     elif kind == LAW_SINE:
-        f = sine_force(P[0], P[1], t)
+        f = sine_force(P[SINE_P.amplitude], P[SINE_P.omega], t)
         for i in range(n):
             out[i] = f
     elif kind == LAW_SMC:
+        q = SMC_P
         for i in range(n):
-            out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3])[0]
+            out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0,
+                          P[q.u_max])[0]
     elif kind == LAW_IANSMC:
+        q = IANSMC_P
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
-            out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3], P[4], P[5],
-                             P[6], P[7], P[8], A[0], A[1], A[2], i, scratch)[0]
+            out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_eta], P[q.phi],
+                             P[q.use_sign] != 0.0, P[q.u_max], P[q.eta1], P[q.eta2], P[q.eta3], P[q.sign_dt],
+                             P[q.sigma_min], A[0], A[1], A[2], i, scratch)[0]
     elif kind == LAW_NNSMC:
+        q = NNSMC_P
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
-            out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], use_sign, P[3], P[4], V1, M2,
-                            V2, P[5] != 0.0, A[0], A[1], A[2], i, scratch, P[6] != 0.0)[0]
+            out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_K], P[q.phi], P[q.use_sign] != 0.0,
+                            P[q.dt], P[q.gamma], V1, M2, V2, P[q.started] != 0.0, A[0], A[1], A[2], i, scratch,
+                            P[q.model_target] != 0.0)[0]
     elif kind == LAW_LQR:
+        q = LQR_P
         for i in range(n):
-            out[i] = _lqr(V1, P[0], P[1], y[i], v[i], th[i], w[i], P[2], V2, P[3], P[4], A[0], i)[0]
+            out[i] = _lqr(V1, P[q.yd], P[q.e_max], y[i], v[i], th[i], w[i], P[q.u_max], V2, P[q.r], P[q.dt], A[0], i)[0]
     else:  # LAW_STSMC
+        q = STSMC_P
         for i in range(n):
-            out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[0], P[1], P[2], P[3], A[0], i)[0]
+            out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_k1], P[q.k2], P[q.dt], P[q.u_max],
+                            A[0], i)[0]
 
 
 @njit(**_JIT)
@@ -743,26 +779,33 @@ def law_one(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, sig):
     if kind == LAW_NONE:
         return 0.0
     if kind == LAW_SINE:
-        return sine_force(P[0], P[1], t)
+        return sine_force(P[SINE_P.amplitude], P[SINE_P.omega], t)
     if kind == LAW_SMC:
-        u, s0, s1, s2 = smc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3])
+        q = SMC_P
+        u, s0, s1, s2 = smc_one(sc, pc, y, v, th, w, P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0, P[q.u_max])
         sig[0], sig[1], sig[2] = s0, s1, s2
         return u
     if kind == LAW_IANSMC:
-        u, s0, s1, s2, s3, s4, s5, s6 = iansmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3], P[4], P[5],
-                                                   P[6], P[7], P[8], A[0], A[1], A[2])
+        q = IANSMC_P
+        u, s0, s1, s2, s3, s4, s5, s6 = iansmc_one(sc, pc, y, v, th, w, P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0,
+                                                   P[q.u_max], P[q.eta1], P[q.eta2], P[q.eta3], P[q.sign_dt],
+                                                   P[q.sigma_min], A[0], A[1], A[2])
         sig[0], sig[1], sig[2], sig[3], sig[4], sig[5], sig[6] = s0, s1, s2, s3, s4, s5, s6
         return u
     if kind == LAW_NNSMC:
-        u, s0, s1, s2, s3, s4 = nnsmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2] != 0.0, P[3], P[4], V1, M2, V2,
-                                          P[5] != 0.0, A[0], A[1], A[2], P[6] != 0.0)
+        q = NNSMC_P
+        u, s0, s1, s2, s3, s4 = nnsmc_one(sc, pc, y, v, th, w, P[q.neg_K], P[q.phi], P[q.use_sign] != 0.0, P[q.dt],
+                                          P[q.gamma], V1, M2, V2, P[q.started] != 0.0, A[0], A[1], A[2],
+                                          P[q.model_target] != 0.0)
         sig[0], sig[1], sig[2], sig[3], sig[4] = s0, s1, s2, s3, s4
         return u
     if kind == LAW_LQR:
-        u, s0, s1 = lqr_one(V1, P[0], P[1], y, v, th, w, P[2], V2, P[3], P[4], A[0])
+        q = LQR_P
+        u, s0, s1 = lqr_one(V1, P[q.yd], P[q.e_max], y, v, th, w, P[q.u_max], V2, P[q.r], P[q.dt], A[0])
         sig[0], sig[1] = s0, s1
         return u
-    u, s0, s1, s2, s3 = stsmc_one(sc, pc, y, v, th, w, P[0], P[1], P[2], P[3], A[0])  # LAW_STSMC
+    q = STSMC_P  # LAW_STSMC
+    u, s0, s1, s2, s3 = stsmc_one(sc, pc, y, v, th, w, P[q.neg_k1], P[q.k2], P[q.dt], P[q.u_max], A[0])
     sig[0], sig[1], sig[2], sig[3] = s0, s1, s2, s3
     return u
 

@@ -85,15 +85,17 @@ class IANSMC(HierarchicalSMC):
         self.sigma = np.full((1, k), float(self.p["rbf_width"]))
 
     def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, *self._params(), self.W, self.m, self.sigma)
+        u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max, self.eta1,
+                                     self.eta2, self.eta3, self.sign * self.dt, self.sigma_min, self.W, self.m,
+                                     self.sigma)
         self.signals = tuple(sig)
         return self.limit.note(u)
 
     LAW_STATE = ("W", "m", "sigma")
 
-    def _params(self) -> tuple:
-        return (-self.eta, self.phi, self.use_sign, self.u_max, self.eta1, self.eta2, self.eta3,
-                self.sign * self.dt, self.sigma_min)
-
     def law_spec(self) -> tuple:
-        return (kernels.LAW_IANSMC, self._params(), self.sc, self.pc)
+        return (kernels.LAW_IANSMC,
+                kernels.law_params(kernels.LAW_IANSMC, neg_eta=-self.eta, phi=self.phi, use_sign=self.use_sign,
+                                   u_max=self.u_max, eta1=self.eta1, eta2=self.eta2, eta3=self.eta3,
+                                   sign_dt=self.sign * self.dt, sigma_min=self.sigma_min),
+                self.sc, self.pc)

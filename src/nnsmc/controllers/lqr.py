@@ -164,5 +164,5 @@ class LQR(Controller):
     LAW_STATE = ("cost",)
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_LQR, (self.yd, self.e_max, self.u_max, self.r, self.dt), None, None,
-                self.gain, self.q_arr)
+        return (kernels.LAW_LQR, kernels.law_params(kernels.LAW_LQR, yd=self.yd, e_max=self.e_max, u_max=self.u_max,
+                                                    r=self.r, dt=self.dt), None, None, self.gain, self.q_arr)

@@ -123,8 +123,9 @@ class NNSMC(Controller):
     LAW_STATE = ("W", "prev", "prev_phi")
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_NNSMC, (-self.K, self.phi, self.use_sign, self.dt, self.gamma, self.started,
-                                    self.model_target),
+        return (kernels.LAW_NNSMC, kernels.law_params(kernels.LAW_NNSMC, neg_K=-self.K, phi=self.phi,
+                                                      use_sign=self.use_sign, dt=self.dt, gamma=self.gamma,
+                                                      started=self.started, model_target=self.model_target),
                 self.sc, self.pc, self.scale, self.w2, self.centres)
 
     def fast(self) -> tuple | None:

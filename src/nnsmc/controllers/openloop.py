@@ -19,7 +19,7 @@ class NoForce(Controller):
         return 0.0
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_NONE, ())
+        return (kernels.LAW_NONE, kernels.law_params(kernels.LAW_NONE))
 
 
 class Sine(Controller):
@@ -42,4 +42,4 @@ class Sine(Controller):
         return kernels.sine_force(self.amplitude, self.omega, t)
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_SINE, (self.amplitude, self.omega))
+        return (kernels.LAW_SINE, kernels.law_params(kernels.LAW_SINE, amplitude=self.amplitude, omega=self.omega))

@@ -115,7 +115,8 @@ class HierarchicalSMC(Controller):
         return self.limit.note(u)
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_SMC, (-self.eta, self.phi, self.use_sign, self.u_max), self.sc, self.pc)
+        return (kernels.LAW_SMC, kernels.law_params(kernels.LAW_SMC, neg_eta=-self.eta, phi=self.phi,
+                                                    use_sign=self.use_sign, u_max=self.u_max), self.sc, self.pc)
 
 
 class SaturatedSMC(HierarchicalSMC):

@@ -100,4 +100,5 @@ class SuperTwistingSMC(Controller):
     LAW_STATE = ("wint",)
 
     def law_spec(self) -> tuple:
-        return (kernels.LAW_STSMC, (-self.k1, self.k2, self.dt, self.u_max), self.sc, self.pc)
+        return (kernels.LAW_STSMC, kernels.law_params(kernels.LAW_STSMC, neg_k1=-self.k1, k2=self.k2, dt=self.dt,
+                                                      u_max=self.u_max), self.sc, self.pc)
