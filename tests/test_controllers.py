@@ -108,3 +108,27 @@ def test_nn_output_tracks_the_true_equivalent_control():
     rec = execute(RunSpec("nnsmc", "analytic", "matched", 1.2), out_dir=None, duration=10.0)
     assert rec["ueq_nn_rel_err"] < 0.5
     assert rec["ueq_nn_rel_err"] < rec["ueq_nominal_rel_err"]  # it learnt more than the nominal model knows
+
+
+def test_a_laws_parameters_are_filled_and_read_by_name():
+    import numpy as np
+    import pytest
+
+    from nnsmc import kernels
+    from nnsmc.config import resolve
+
+    P = kernels.law_params(kernels.LAW_SMC, neg_eta=-2.0, phi=0.05, use_sign=False, u_max=np.inf)
+    assert P[kernels.SMC_P.phi] == 0.05 and P[kernels.SMC_P.neg_eta] == -2.0
+    with pytest.raises(ValueError, match="slots"):
+        kernels.law_params(kernels.LAW_SMC, neg_eta=-2.0, phi=0.05, use_sign=False)  # u_max missing
+    with pytest.raises(ValueError, match="slots"):
+        kernels.law_params(kernels.LAW_SINE, amplitude=1.0, omega=2.0, phase=0.0)  # no such slot
+    # every built-in controller's law_spec writes its law's slots, by name
+    from nnsmc.runner import make_controller
+
+    for name, kind in (("smc-sat", kernels.LAW_SMC), ("iansmc", kernels.LAW_IANSMC), ("nnsmc", kernels.LAW_NNSMC),
+                       ("lqr", kernels.LAW_LQR), ("stsmc", kernels.LAW_STSMC), ("sine", kernels.LAW_SINE)):
+        spec = make_controller(resolve(controller=name)).law_spec()
+        assert spec[0] == kind and len(spec[1]) == len(kernels.LAW_P[kind])
+    smc = make_controller(resolve(controller="smc-sat"))
+    assert smc.law_spec()[1][kernels.SMC_P.neg_eta] == -smc.eta and smc.law_spec()[1][kernels.SMC_P.phi] == smc.phi
