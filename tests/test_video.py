@@ -201,6 +201,43 @@ def test_a_video_abandoned_half_way_stops_the_shared_workers_and_leaves_no_frame
 
 
 @needs_gl
+def test_a_shared_render_pool_refuses_a_second_video_while_one_is_drawn(sine_run):
+    import contextlib
+
+    rec = video.RunRecord.from_dir(sine_run)
+    job = video.make_job([rec], video.VideoSettings(camera="wide", **SMALL))
+    with video.shared_render_pool(2):
+        with contextlib.closing(video.iter_frames(job, workers=2)) as first:
+            next(first)
+            with pytest.raises(RenderError, match="one video at a time"):
+                next(video.iter_frames(job, workers=2))
+
+
+def test_frames_fall_back_to_the_temporary_directory_when_dev_shm_has_no_room(monkeypatch):
+    import errno
+    import tempfile
+
+    from nnsmc.report.video import frames as frames_mod
+
+    real = os.posix_fallocate
+
+    def full_shm(fd, offset, length):
+        if os.readlink(f"/proc/self/fd/{fd}").startswith("/dev/shm/"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd, offset, length)
+
+    monkeypatch.setattr(os, "posix_fallocate", full_shm)
+    path = frames_mod._frame_file(4096)
+    try:
+        assert path.startswith(tempfile.gettempdir()) and os.path.getsize(path) == 4096
+    finally:
+        os.unlink(path)
+    monkeypatch.setattr(os, "posix_fallocate", lambda *a: (_ for _ in ()).throw(OSError(errno.ENOSPC, "full")))
+    with pytest.raises(RenderError, match="no room"):
+        frames_mod._frame_file(4096)
+
+
+@needs_gl
 def test_shadows_can_be_left_out(sine_run):
     rec = video.RunRecord.from_dir(sine_run)
     t = np.array([0.5])

@@ -201,7 +201,6 @@ def build_model(params: Any, dt: float = 0.001, yd: float = 2.0, path: str | Pat
     here in place instead of parsing the file again (for many models).
     """
     from .. import systems
-    from .identify_family import identify_for_run
 
     _check_dt(dt)
     system = systems.of(params)

@@ -6,6 +6,7 @@ import contextlib
 import math
 import multiprocessing
 import os
+import pickle
 import queue
 import signal
 import tempfile
@@ -188,11 +189,13 @@ def _worker(tasks: Any, results: Any, workers: int) -> None:
             item = tasks.get()
             if item is None:
                 break
-            job_key, job, path, cid, lo, hi = item
-            if job_key != key:  # the next video: its own models, GL context and frame file
+            job_key, path, cid, lo, hi = item
+            if job_key != key:  # the next video: its job, models, GL context and frame file
                 if fr is not None:
                     fr.close()
                 key, fr, ring = job_key, None, None
+                with open(path + ".job", "rb") as fh:
+                    job = pickle.load(fh)
                 fr = FrameRenderer(job)
                 ring = _ring(path, job)
             block = ring[cid % len(ring)]
@@ -217,14 +220,25 @@ def _ring(path: str, job: Job, slots: int | None = None) -> np.ndarray:
 
 
 def _frame_file(nbytes: int) -> str:
-    """A new file of ``nbytes`` zero bytes, in memory (``/dev/shm``) where there is one."""
+    """A new file of ``nbytes`` bytes, allocated (not sparse), in memory (``/dev/shm``) where it has
+    room, else in the temporary directory: a worker writing into a sparse file on a full tmpfs would
+    die of SIGBUS, an allocation that does not fit fails here instead."""
     shm = "/dev/shm"
-    fd, path = tempfile.mkstemp(prefix="nnsmc-frames-", dir=shm if os.access(shm, os.W_OK) else None)
-    try:
-        os.ftruncate(fd, nbytes)
-    finally:
-        os.close(fd)
-    return path
+    for where in ((shm,) if os.access(shm, os.W_OK) else ()) + (None,):
+        fd, path = tempfile.mkstemp(prefix="nnsmc-frames-", dir=where)
+        try:
+            if hasattr(os, "posix_fallocate"):
+                os.posix_fallocate(fd, 0, nbytes)
+            else:  # pragma: no cover - not Linux
+                os.ftruncate(fd, nbytes)
+            return path
+        except OSError as exc:
+            os.unlink(path)
+            if where is None:
+                raise RenderError(f"no room for the {nbytes / 2**20:.0f} MiB of frames in flight: {exc}") from None
+        finally:
+            os.close(fd)
+    raise AssertionError("unreachable")
 
 
 class RenderPool:
@@ -245,6 +259,7 @@ class RenderPool:
         self._procs: list[Any] = []
         self._tasks = self._results = None
         self._count = 0  # jobs rendered: a job's key, so that no stale chunk is taken for another's
+        self._active = False  # a video's frames are being drawn
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold a GL context
@@ -256,6 +271,8 @@ class RenderPool:
 
     def frames(self, job: Job) -> Iterator[np.ndarray]:
         """The frames of ``job`` in order (each valid until the next few are drawn: copy one to keep it)."""
+        if self._active:  # both would wait for chunks the other takes
+            raise RenderError("a render pool draws one video at a time: close the other video's frames first")
         if not self._procs:
             self._start()
         self._count += 1
@@ -267,11 +284,14 @@ class RenderPool:
         submitted = consumed = 0
         done: set[int] = set()
         finished = False
+        self._active = True
         try:
+            with open(path + ".job", "wb") as fh:  # once, not in every chunk's task
+                pickle.dump(job, fh, protocol=pickle.HIGHEST_PROTOCOL)
             ring = _ring(path, job, slots)
             while consumed < len(chunks):
                 while submitted < len(chunks) and submitted - consumed < inflight:
-                    self._tasks.put((key, job, path, submitted, *chunks[submitted]))
+                    self._tasks.put((key, path, submitted, *chunks[submitted]))
                     submitted += 1
                 if consumed in done:
                     done.discard(consumed)
@@ -294,8 +314,10 @@ class RenderPool:
                     done.add(cid)
             finished = True
         finally:
-            with contextlib.suppress(OSError):
-                os.unlink(path)  # the workers' maps of it go with their next video
+            self._active = False
+            for f in (path, path + ".job"):
+                with contextlib.suppress(OSError):
+                    os.unlink(f)  # the workers' maps of the frames go with their next video
             if not finished:
                 self.close(kill=True)
 
