@@ -179,25 +179,24 @@ def test_one_shared_render_pool_renders_each_video_as_its_own_workers_do(sine_ru
 
 
 @needs_gl
-def test_a_video_abandoned_half_way_stops_the_shared_workers_and_leaves_no_frame_file(sine_run):
+def test_a_video_abandoned_half_way_stops_the_shared_workers_and_leaves_no_frame_file(sine_run, monkeypatch):
     import contextlib
-    import tempfile
-    from pathlib import Path
 
-    def frame_files() -> set:
-        return {f for d in ("/dev/shm", tempfile.gettempdir()) if Path(d).is_dir() for f in Path(d).glob("nnsmc-frames-*")}
+    from nnsmc.report.video import frames as frames_mod
 
+    made = []  # this test's frame files (other test processes may be making theirs meanwhile)
+    real = frames_mod._frame_file
+    monkeypatch.setattr(frames_mod, "_frame_file", lambda n: made.append(real(n)) or made[-1])
     rec = video.RunRecord.from_dir(sine_run)
     job = video.make_job([rec], video.VideoSettings(camera="wide", **SMALL))
     whole = video.render_frames(job, workers=2)
-    before = frame_files()
     with video.shared_render_pool(2) as pool:
         with contextlib.closing(video.iter_frames(job, workers=2)) as frames:
             first = next(frames).copy()
         assert not pool._procs  # stopped: their queued chunks are not waited for
         again = video.render_frames(job, workers=2)  # new workers
     assert np.array_equal(first, whole[0]) and np.array_equal(again, whole)
-    assert frame_files() == before
+    assert len(made) == 3 and not any(os.path.exists(f) or os.path.exists(f + ".job") for f in made)
 
 
 @needs_gl

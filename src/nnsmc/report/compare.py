@@ -37,13 +37,14 @@ def split_ghost(records: Sequence[RunRecord]) -> tuple[list[RunRecord], RunRecor
     return [r for r in records if r is not ghost], ghost
 
 
-def compare_video(dirs: Sequence[str | Path], out: str | Path, settings: VideoSettings | None = None, *,
+def compare_video(dirs: Sequence[str | Path | RunRecord], out: str | Path, settings: VideoSettings | None = None, *,
                   ghost: bool = False) -> dict[str, Any]:
-    """Write a video comparing the runs in ``dirs`` (see the module docstring)."""
+    """Write a video comparing the runs in ``dirs`` (run directories or records already read; see the
+    module docstring)."""
     if not dirs:
         raise InputError("--compare needs at least one run directory")
     settings = settings or VideoSettings()
-    records = [RunRecord.from_dir(d) for d in dirs]
+    records = [d if isinstance(d, RunRecord) else RunRecord.from_dir(d) for d in dirs]
     ghost_run = None
     if ghost:
         records, ghost_run = split_ghost(records)

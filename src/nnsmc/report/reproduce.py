@@ -361,20 +361,26 @@ def make_videos(out: Path, records: list[dict], workers: int) -> list[tuple[str,
 
     vdir = out / "videos"
     vdir.mkdir(exist_ok=True)
-    runs = out / "runs"
+    by_id = {r["run_id"]: r for r in records}
+
+    def run(run_id: str) -> RunRecord:
+        """The run's record from its files, its rows from memory (the ones its trajectory.csv was written from)."""
+        r = by_id[run_id]
+        return RunRecord.from_dir(out / "runs" / run_id, trajectory=(r["_columns"], r["_data"]))
+
     made: list[tuple[str, str]] = []
     panel = report_settings(3, end=VIDEO_END, workers=workers)
     for scen in ("none", "matched", "unmatched"):
-        dirs = [runs / f"{c}-{scen}-m1.2-mujoco" for c in ("smc-sat", "iansmc", "nnsmc")]
-        compare_video(dirs, vdir / f"compare_{scen}.mp4", panel)
+        runs = [run(f"{c}-{scen}-m1.2-mujoco") for c in ("smc-sat", "iansmc", "nnsmc")]
+        compare_video(runs, vdir / f"compare_{scen}.mp4", panel)
         made.append((f"videos/compare_{scen}.mp4", f"SMC-sat, IANSMC and NNSMC side by side, {scen}, mass x1.2 (MuJoCo), first {VIDEO_END:g} s"))
-    compare_video([runs / "iansmc-matched-m1.2-mujoco", runs / "iansmc-matched-m1.2-analytic"], vdir / "ghost_iansmc_matched.mp4",
+    compare_video([run("iansmc-matched-m1.2-mujoco"), run("iansmc-matched-m1.2-analytic")], vdir / "ghost_iansmc_matched.mp4",
                   report_settings(1, end=VIDEO_END, workers=workers), ghost=True)
     made.append(("videos/ghost_iansmc_matched.mp4", "IANSMC, matched: the analytic run as a translucent ghost over the MuJoCo run"))
-    compare_video([runs / "smc-sat-paper-none-m1.2-mujoco"], vdir / "paper_design.mp4",
+    compare_video([run("smc-sat-paper-none-m1.2-mujoco")], vdir / "paper_design.mp4",
                   report_settings(1, end=1.0, workers=workers))
     made.append(("videos/paper_design.mp4", "The printed design: the pendulum falls"))
-    write_poster(RunRecord.from_dir(runs / "iansmc-matched-m1.2-mujoco"), out / "poster.png",
+    write_poster(run("iansmc-matched-m1.2-mujoco"), out / "poster.png",
                  times=[0.0, 0.6, 1.5, 6.0], settings=VideoSettings(width=480, height=360, samples=4))
     made.append(("poster.png", "Poster: IANSMC in the matched scenario at t = 0, 0.6, 1.5 and 6 s (MuJoCo)"))
     return made

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import multiprocessing as mp
 from dataclasses import asdict, dataclass, field
@@ -232,12 +233,17 @@ def predicted_offset(cfg, duration: float) -> dict[str, float] | None:
     surf = Surface.from_params(cfg.controller_params())
     if surf is None:
         return None
+    return dict(_offset_along(surf, cfg.true_params(), cfg.scenario_obj(), float(cfg.run["yd"].value), float(duration)))
+
+
+@functools.lru_cache(maxsize=1024)
+def _offset_along(surf: Surface, p: Any, scen: Any, yd: float, duration: float) -> tuple[tuple[str, float], ...]:
+    """:func:`predicted_offset` of frozen (hashable) inputs: the controllers of one design and case share it."""
     from ..surface import structural_offset
 
-    p, scen, yd = cfg.true_params(), cfg.scenario_obj(), cfg.run["yd"].value
     times = np.linspace(duration / 2.0, duration, 201)
     e = np.array([structural_offset(surf, p, scen.accel(float(t), yd, 0.0, 0.0, 0.0)) for t in times])
-    return {"final": float(e[-1]), "late_max_abs": float(np.max(np.abs(e)))}
+    return (("final", float(e[-1])), ("late_max_abs", float(np.max(np.abs(e)))))
 
 
 def post_reaching(t: np.ndarray, y_err: np.ndarray, s: np.ndarray | None, phi: float | None) -> dict[str, Any]:

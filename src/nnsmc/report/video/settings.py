@@ -46,12 +46,17 @@ class RunRecord:
     metrics: dict[str, Any] | None = None
 
     @classmethod
-    def from_dir(cls, path: str | Path) -> "RunRecord":
-        """Read ``trajectory.csv``, ``config.json`` (and ``metrics.json`` if present) of ``nnsmc run``."""
+    def from_dir(cls, path: str | Path, trajectory: tuple[Sequence[str], np.ndarray] | None = None) -> "RunRecord":
+        """Read ``trajectory.csv``, ``config.json`` (and ``metrics.json`` if present) of ``nnsmc run``.
+
+        ``trajectory``: the ``(columns, rows)`` the caller already holds (the very ones the file was
+        written from: it reads back to the same bits), so the file is not parsed again.
+        """
         path = Path(path)
         if not path.is_dir():
             raise InputError(f"run directory not found: {path}")
-        columns, data = outputs.read_trajectory(path / "trajectory.csv")
+        columns, data = (tuple(trajectory[0]), np.asarray(trajectory[1], dtype=float)) if trajectory is not None \
+            else outputs.read_trajectory(path / "trajectory.csv")
         config = outputs.read_json(path / "config.json")
         metrics = outputs.read_json(path / "metrics.json") if (path / "metrics.json").is_file() else None
         return cls(columns, data, config, str(path), metrics)
@@ -157,7 +162,7 @@ class VideoSettings:
             raise InputError(f"shadows = {self.shadows!r} is not allowed: it must be True or False")
 
 
-REPORT_FPS = 25.0  # chosen: the frame rate of nnsmc reproduce's videos
+REPORT_FPS = 20.0  # chosen: the frame rate of nnsmc reproduce's videos
 
 
 def report_settings(panels: int = 1, **overrides: Any) -> "VideoSettings":
@@ -165,9 +170,9 @@ def report_settings(panels: int = 1, **overrides: Any) -> "VideoSettings":
 
     ``chosen``, for the report's time on a CPU renderer (a dozen videos; measured on llvmpipe):
     no shadows (8.9 against 17.3 ms per 480x360 panel), :data:`REPORT_FPS` frames a second,
-    480x360 for one panel and 400x300 a panel for several (a 3-panel comparison costs 0.66x
-    its 480x360, 30 fps version).  ``nnsmc render`` redraws any of the report's runs at its own
-    defaults (640x480, 30 fps, shadows).
+    480x360 for one panel and 400x300 a panel for several (an 8 s 3-panel comparison: 2.4 s
+    on 2 cores, against 4.1 s at 480x360 and 30 fps).  ``nnsmc render`` redraws any of the
+    report's runs at its own defaults (640x480, 30 fps, shadows).
     """
     size = {"width": 480, "height": 360} if panels <= 1 else {"width": 400, "height": 300}
     return VideoSettings(**{**size, "fps": REPORT_FPS, "shadows": False, **overrides})
