@@ -3,9 +3,12 @@
 Measured side by side in one run: the full reproduction (runs, figures, the sensitivity family,
 Monte Carlo, swing-up, friction and family sections, videos), the run matrix with figures and the
 sensitivity family (``--no-video --no-robustness``) and the bare run matrix with figures only
-(``--sensitivity 0`` too), so the cost of each part is a difference.
+(``--sensitivity 0`` too), so the cost of each part is a difference.  ``--rounds N`` (default 3)
+repeats the three, interleaved; the table gives each one's median and range, and the goal is
+judged on the full reproduction's median (this shared machine's speed drifts by several per cent
+within minutes).
 
-    python benchmarks/bench_reproduce.py [--write]
+    python benchmarks/bench_reproduce.py [--rounds N] [--write]
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,22 +39,32 @@ def timed(args: list[str]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--rounds", type=int, default=3, help="repetitions of the three commands, interleaved (default 3)")
     ap.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
     a = ap.parse_args()
     load0 = os.getloadavg()[0]
-    bare = timed(["--no-video", "--no-robustness", "--sensitivity", "0"])
-    sens = timed(["--no-video", "--no-robustness"])
-    full = timed([])
+    runs: dict[str, list[float]] = {"bare": [], "sens": [], "full": []}
+    for _ in range(max(1, a.rounds)):
+        runs["bare"].append(timed(["--no-video", "--no-robustness", "--sensitivity", "0"]))
+        runs["sens"].append(timed(["--no-video", "--no-robustness"]))
+        runs["full"].append(timed([]))
     load1 = os.getloadavg()[0]
+    bare, sens, full = (statistics.median(runs[k]) for k in ("bare", "sens", "full"))
+
+    def cell(k: str) -> str:
+        return f"{statistics.median(runs[k]):.1f} | {min(runs[k]):.1f} - {max(runs[k]):.1f}"
+
     cpu = cpu_model()
     text = "\n".join([
         MARK[0], "## Reproduction (`benchmarks/bench_reproduce.py`)", "",
-        f"{time.strftime('%Y-%m-%d')}, {cpu}, {os.cpu_count()} cores, 1-minute load {load0:.2f} before, {load1:.2f} after.", "",
-        "| command | wall [s] | goal |", "|---|---:|---|",
-        f"| `nnsmc reproduce --no-video --no-robustness --sensitivity 0` (the run matrix, figures, claims, report) | {bare:.1f} | |",
-        f"| `nnsmc reproduce --no-video --no-robustness` (plus the sensitivity family: 32 designs, 896 analytic runs) | {sens:.1f} | |",
-        f"| `nnsmc reproduce` (plus Monte Carlo, swing-up, friction and family sections and all videos) | {full:.1f} | <= 75 s (issue 12): {'met' if full <= 75 else 'NOT met'} |",
-        f"| ratio full / bare | {full / bare:.2f} | |", MARK[1]])
+        f"{time.strftime('%Y-%m-%d')}, {cpu}, {os.cpu_count()} cores, 1-minute load {load0:.2f} before, {load1:.2f} after; "
+        f"{len(runs['full'])} interleaved rounds.", "",
+        "| command | wall [s], median | min - max | goal |", "|---|---:|---:|---|",
+        f"| `nnsmc reproduce --no-video --no-robustness --sensitivity 0` (the run matrix, figures, claims, report) | {cell('bare')} | |",
+        f"| `nnsmc reproduce --no-video --no-robustness` (plus the sensitivity family: 32 designs, 896 analytic runs) | {cell('sens')} | |",
+        f"| `nnsmc reproduce` (plus Monte Carlo, swing-up, friction and family sections and all videos) | {cell('full')} | "
+        f"<= 75 s (issue 12, on the median): {'met' if full <= 75 else 'NOT met'} |",
+        f"| ratio full / bare (medians) | {full / bare:.2f} | | |", MARK[1]])
     print(text)
     if a.write:
         path = ROOT / "BENCHMARKS.md"
