@@ -17,7 +17,10 @@ at most 20 %).  Then the wall time of ``nnsmc.report.video.write_video`` for
 the whole 10 s run at 30 fps (300 frames, H.264), with 2 worker processes
 (goal: at most 10 s on 2 cores) and, for information, with 1 (rendering in
 the calling process), alternated, the median of ``--video-reps`` each; it
-includes starting the workers, rendering and encoding.
+includes starting the workers, rendering and encoding.  Last, what ``nnsmc reproduce``'s
+videos cost: the frame loop without shadows (its videos draw none), and an 8 s three-panel
+comparison written in one shared render pool (2 workers) at ``report_settings`` (400x300 a
+panel, 20 fps, no shadows) and at ``nnsmc render``'s defaults (640x480, 30 fps, shadows).
 
     python benchmarks/bench_render.py              # print the table
     python benchmarks/bench_render.py --write      # and update BENCHMARKS.md
@@ -48,7 +51,7 @@ from _common import cpu_model
 
 
 def make_run(out: Path) -> None:
-    from nnsmc.cli.run_cmd import write_run
+    from nnsmc.outputs import write_run
     from nnsmc.config import resolve
     from nnsmc.runner import run
 
@@ -82,7 +85,8 @@ def measure(run_dir: Path, rounds: int, frames: int, backend: str, video_reps: i
     from nnsmc.report import video
 
     rec = video.RunRecord.from_dir(run_dir)
-    job = video.make_job([rec], video.VideoSettings(width=WIDTH, height=HEIGHT, fps=FPS))
+    # the camera the bare loop renders with ("track"; the videos' default is "wide": another scene)
+    job = video.make_job([rec], video.VideoSettings(width=WIDTH, height=HEIGHT, fps=FPS, camera="track"))
     states = job.panels[0].states
     model = build_model(CartPoleParams(**job.panels[0].params), rec.dt, rec.yd)
     model.vis.quality.offsamples = job.samples  # the scene nnsmc draws
@@ -115,8 +119,32 @@ def measure(run_dir: Path, rounds: int, frames: int, backend: str, video_reps: i
                 walls[workers].append(time.perf_counter() - t0)
                 n_frames = info["frames"]
     walls = {w: (statistics.median(x), min(x), max(x), n_frames) for w, x in walls.items()}
+    # the frame loop with and without shadows, interleaved (the report's videos draw none)
+    flat_job = video.make_job([rec], video.VideoSettings(width=WIDTH, height=HEIGHT, fps=FPS, camera="track",
+                                                         shadows=False))
+    lit_fps, flat_fps = [], []
+    with video.FrameRenderer(job) as lit, video.FrameRenderer(flat_job) as flat:
+        nnsmc_loop(lit, warm)
+        nnsmc_loop(flat, warm)
+        for r in range(rounds):
+            lo = (r * frames) % max(1, len(states) - frames)
+            idx = list(range(lo, lo + frames))
+            lit_fps.append(nnsmc_loop(lit, idx))
+            flat_fps.append(nnsmc_loop(flat, idx))
+    # an 8 s three-panel comparison, as reproduce writes it and at nnsmc render's defaults
+    compare: dict[str, list[float]] = {"report": [], "render": []}
+    with video.shared_render_pool(2), tempfile.TemporaryDirectory() as tmp:
+        video.write_video(video.make_job([rec] * 3, video.report_settings(3, end=0.5)), Path(tmp) / "warm.mp4",
+                          workers=2, backend=backend)  # start the workers
+        for _ in range(video_reps):
+            for name, settings in (("report", video.report_settings(3, end=8.0)),
+                                   ("render", video.VideoSettings(end=8.0))):
+                t0 = time.perf_counter()
+                video.write_video(video.make_job([rec] * 3, settings), Path(tmp) / f"{name}.mp4", workers=2,
+                                  backend=backend)
+                compare[name].append(time.perf_counter() - t0)
     return {"bare": bare_fps, "ours": ours_fps, "overhead": ratios, "walls": walls, "samples": job.samples,
-            "video_reps": video_reps}
+            "video_reps": video_reps, "lit": lit_fps, "flat": flat_fps, "compare": compare}
 
 
 def section(res: dict, backend: str, rounds: int, frames: int, load: tuple[float, float, float],
@@ -127,6 +155,8 @@ def section(res: dict, backend: str, rounds: int, frames: int, load: tuple[float
     wall1, min1, max1, _ = res["walls"][1]
     reps = res["video_reps"]
     import mujoco
+
+    from nnsmc.report import video
 
     lines = [
         START,
@@ -149,6 +179,13 @@ def section(res: dict, backend: str, rounds: int, frames: int, load: tuple[float
         f"(min {min2:.2f}, max {max2:.2f}) | {wall2:.2f} s | <= {GOAL_WALL:g} s | {'yes' if wall2 <= GOAL_WALL else 'NO'} |",
         f"| the same with 1 worker (rendering in the calling process), for information "
         f"(min {min1:.2f}, max {max1:.2f}) | {wall1:.2f} s | | |",
+        f"| nnsmc frame loop with shadows, frames/s, median | {med(res['lit']):.1f} | | |",
+        f"| the same without shadows (`shadows=False`: reproduce's videos, `render --no-shadows`), frames/s, median "
+        f"| {med(res['flat']):.1f} ({med(res['flat']) / med(res['lit']):.2f}x) | | |",
+        f"| 8 s three-panel comparison in a shared render pool (2 workers), `report_settings` (400x300 a panel, "
+        f"{video.REPORT_FPS:g} fps, no shadows), wall, median of {reps} | {med(res['compare']['report']):.2f} s | | |",
+        f"| the same at `nnsmc render`'s defaults (640x480 a panel, 30 fps, shadows), wall, median of {reps} "
+        f"| {med(res['compare']['render']):.2f} s | | |",
         "",
         "Rendering is Mesa's software rasteriser (llvmpipe) on the CPU; the frame loop's own work "
         "(state, arrow, caption, copy) is small beside `mjr_render` and `mjr_readPixels`. Other processes "

@@ -43,15 +43,9 @@ OPEN_LOOP_CASES = (
 )
 
 
-def sine_amplitude(system: str) -> float:
-    """The open-loop sine's amplitude (:attr:`nnsmc.systems.System.sine_amplitude`): the paper's 5 N on
-    the cart-pendulum, a fifth of the actuator limit on a system that has one (else 5 in its input's unit)."""
-    return systems.get(system).sine_amplitude
-
-
 def open_loop_cases(system: str = systems.DEFAULT) -> tuple[Case, ...]:
-    """:data:`OPEN_LOOP_CASES` for ``system``: the sine scaled (:func:`sine_amplitude`), and every case
-    started from the cart-pendulum's tilt ``x0 = (0, 0, 0.1, 0)`` (the crane's default start hangs still)."""
+    """:data:`OPEN_LOOP_CASES` for ``system``: the sine scaled (:attr:`nnsmc.systems.System.sine_amplitude`),
+    and every case started from the cart-pendulum's tilt ``x0 = (0, 0, 0.1, 0)`` (the crane's default start hangs still)."""
     s = systems.get(system)
     a = s.sine_amplitude
     start = () if s.x0 == ((0.0, 0.0, 0.1, 0.0), "paper") else (("x0", "0,0,0.1,0"),)  # the paper's start

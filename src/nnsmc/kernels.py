@@ -681,6 +681,39 @@ def step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out):
         native_call4(fns[2], mp[r], dp[r], st[r:].ctypes.data, spec_out)
 
 
+# Each law's parameters read from its P, once for the batch (:func:`law`) and the one trial (:func:`law_one`).
+@njit(inline="always", **_JIT)
+def _smc_p(P):
+    q = SMC_P
+    return P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0, P[q.u_max]
+
+
+@njit(inline="always", **_JIT)
+def _iansmc_p(P):
+    q = IANSMC_P
+    return (P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0, P[q.u_max], P[q.eta1], P[q.eta2], P[q.eta3],
+            P[q.sign_dt], P[q.sigma_min])
+
+
+@njit(inline="always", **_JIT)
+def _nnsmc_p(P):
+    q = NNSMC_P
+    return (P[q.neg_K], P[q.phi], P[q.use_sign] != 0.0, P[q.dt], P[q.gamma], P[q.started] != 0.0,
+            P[q.model_target] != 0.0)
+
+
+@njit(inline="always", **_JIT)
+def _lqr_p(P):
+    q = LQR_P
+    return P[q.yd], P[q.e_max], P[q.u_max], P[q.r], P[q.dt]
+
+
+@njit(inline="always", **_JIT)
+def _stsmc_p(P):
+    q = STSMC_P
+    return P[q.neg_k1], P[q.k2], P[q.dt], P[q.u_max]
+
+
 @njit(**_JIT)
 def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
     """The force of every active trial under the law ``kind`` (a controller's ``fast()`` arguments):
@@ -698,33 +731,29 @@ def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
         for i in range(n):
             out[i] = f
     elif kind == LAW_SMC:
-        q = SMC_P
+        neg_eta, phi, use_sign, u_max = _smc_p(P)
         for i in range(n):
-            out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0,
-                          P[q.u_max])[0]
+            out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max)[0]
     elif kind == LAW_IANSMC:
-        q = IANSMC_P
+        neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min = _iansmc_p(P)
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
-            out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_eta], P[q.phi],
-                             P[q.use_sign] != 0.0, P[q.u_max], P[q.eta1], P[q.eta2], P[q.eta3], P[q.sign_dt],
-                             P[q.sigma_min], A[0], A[1], A[2], i, scratch)[0]
+            out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max, eta1, eta2,
+                             eta3, sign_dt, sigma_min, A[0], A[1], A[2], i, scratch)[0]
     elif kind == LAW_NNSMC:
-        q = NNSMC_P
+        neg_K, phi, use_sign, dt, gamma, started, model_target = _nnsmc_p(P)
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
-            out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_K], P[q.phi], P[q.use_sign] != 0.0,
-                            P[q.dt], P[q.gamma], V1, M2, V2, P[q.started] != 0.0, A[0], A[1], A[2], i, scratch,
-                            P[q.model_target] != 0.0)[0]
+            out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_K, phi, use_sign, dt, gamma, V1, M2, V2,
+                            started, A[0], A[1], A[2], i, scratch, model_target)[0]
     elif kind == LAW_LQR:
-        q = LQR_P
+        yd, e_max, u_max, r, dt = _lqr_p(P)
         for i in range(n):
-            out[i] = _lqr(V1, P[q.yd], P[q.e_max], y[i], v[i], th[i], w[i], P[q.u_max], V2, P[q.r], P[q.dt], A[0], i)[0]
+            out[i] = _lqr(V1, yd, e_max, y[i], v[i], th[i], w[i], u_max, V2, r, dt, A[0], i)[0]
     else:  # LAW_STSMC
-        q = STSMC_P
+        neg_k1, k2, dt, u_max = _stsmc_p(P)
         for i in range(n):
-            out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], P[q.neg_k1], P[q.k2], P[q.dt], P[q.u_max],
-                            A[0], i)[0]
+            out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, A[0], i)[0]
 
 
 @njit(**_JIT)
@@ -781,31 +810,29 @@ def law_one(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, sig):
     if kind == LAW_SINE:
         return sine_force(P[SINE_P.amplitude], P[SINE_P.omega], t)
     if kind == LAW_SMC:
-        q = SMC_P
-        u, s0, s1, s2 = smc_one(sc, pc, y, v, th, w, P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0, P[q.u_max])
+        neg_eta, phi, use_sign, u_max = _smc_p(P)
+        u, s0, s1, s2 = smc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max)
         sig[0], sig[1], sig[2] = s0, s1, s2
         return u
     if kind == LAW_IANSMC:
-        q = IANSMC_P
-        u, s0, s1, s2, s3, s4, s5, s6 = iansmc_one(sc, pc, y, v, th, w, P[q.neg_eta], P[q.phi], P[q.use_sign] != 0.0,
-                                                   P[q.u_max], P[q.eta1], P[q.eta2], P[q.eta3], P[q.sign_dt],
-                                                   P[q.sigma_min], A[0], A[1], A[2])
+        neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min = _iansmc_p(P)
+        u, s0, s1, s2, s3, s4, s5, s6 = iansmc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2,
+                                                   eta3, sign_dt, sigma_min, A[0], A[1], A[2])
         sig[0], sig[1], sig[2], sig[3], sig[4], sig[5], sig[6] = s0, s1, s2, s3, s4, s5, s6
         return u
     if kind == LAW_NNSMC:
-        q = NNSMC_P
-        u, s0, s1, s2, s3, s4 = nnsmc_one(sc, pc, y, v, th, w, P[q.neg_K], P[q.phi], P[q.use_sign] != 0.0, P[q.dt],
-                                          P[q.gamma], V1, M2, V2, P[q.started] != 0.0, A[0], A[1], A[2],
-                                          P[q.model_target] != 0.0)
+        neg_K, phi, use_sign, dt, gamma, started, model_target = _nnsmc_p(P)
+        u, s0, s1, s2, s3, s4 = nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, V1, M2, V2, started,
+                                          A[0], A[1], A[2], model_target)
         sig[0], sig[1], sig[2], sig[3], sig[4] = s0, s1, s2, s3, s4
         return u
     if kind == LAW_LQR:
-        q = LQR_P
-        u, s0, s1 = lqr_one(V1, P[q.yd], P[q.e_max], y, v, th, w, P[q.u_max], V2, P[q.r], P[q.dt], A[0])
+        yd, e_max, u_max, r, dt = _lqr_p(P)
+        u, s0, s1 = lqr_one(V1, yd, e_max, y, v, th, w, u_max, V2, r, dt, A[0])
         sig[0], sig[1] = s0, s1
         return u
-    q = STSMC_P  # LAW_STSMC
-    u, s0, s1, s2, s3 = stsmc_one(sc, pc, y, v, th, w, P[q.neg_k1], P[q.k2], P[q.dt], P[q.u_max], A[0])
+    neg_k1, k2, dt, u_max = _stsmc_p(P)  # LAW_STSMC
+    u, s0, s1, s2, s3 = stsmc_one(sc, pc, y, v, th, w, neg_k1, k2, dt, u_max, A[0])
     sig[0], sig[1], sig[2], sig[3] = s0, s1, s2, s3
     return u
 

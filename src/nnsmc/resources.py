@@ -112,16 +112,26 @@ def trajectory_buffer(n_rows: int, width: int, spool_dir: str | Path | None = No
     fh = tempfile.TemporaryFile(dir=where, prefix=".nnsmc-trajectory-")
     size = 8 * n_rows * width
     try:
-        try:  # reserve the blocks now: a full disk is a refusal here, not a SIGBUS on a mapped page later
-            os.posix_fallocate(fh.fileno(), 0, size)
-        except OSError as exc:
-            if exc.errno == errno.ENOSPC:
-                raise InputError(f"{what} needs about {size / 2**20:,.0f} MiB on disk at {where} for its trajectory "
-                                 f"({n_rows:,} rows x {width} columns), and they are not free") from None
-            fh.truncate(size)  # a file system without fallocate: sparse, filled as the rows are written
+        if not reserve(fh.fileno(), size):
+            raise InputError(f"{what} needs about {size / 2**20:,.0f} MiB on disk at {where} for its trajectory "
+                             f"({n_rows:,} rows x {width} columns), and they are not free")
         return np.memmap(fh, dtype=float, mode="r+", shape=(n_rows, width))
     finally:
         fh.close()  # the map holds the file
+
+
+def reserve(fd: int, size: int) -> bool:
+    """Give the file ``fd`` ``size`` bytes with its blocks reserved now; ``False`` when they are not
+    free.  A mapped file's blocks must exist before it is written through the map: a full disk
+    (or tmpfs) is then a refusal here, not a SIGBUS on a mapped page later.  On a file system
+    without fallocate the file is made sparse instead, filled as it is written."""
+    try:
+        os.posix_fallocate(fd, 0, size)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            return False
+        os.ftruncate(fd, size)
+    return True
 
 
 def row_chunks(n_rows: int, size: int = 1 << 16):

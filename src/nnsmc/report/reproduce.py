@@ -369,10 +369,9 @@ def make_videos(out: Path, records: list[dict], workers: int) -> list[tuple[str,
         return RunRecord.from_dir(out / "runs" / run_id, trajectory=(r["_columns"], r["_data"]))
 
     made: list[tuple[str, str]] = []
-    panel = report_settings(3, end=VIDEO_END, workers=workers)
     for scen in ("none", "matched", "unmatched"):
         runs = [run(f"{c}-{scen}-m1.2-mujoco") for c in ("smc-sat", "iansmc", "nnsmc")]
-        compare_video(runs, vdir / f"compare_{scen}.mp4", panel)
+        compare_video(runs, vdir / f"compare_{scen}.mp4", report_settings(len(runs), end=VIDEO_END, workers=workers))
         made.append((f"videos/compare_{scen}.mp4", f"SMC-sat, IANSMC and NNSMC side by side, {scen}, mass x1.2 (MuJoCo), first {VIDEO_END:g} s"))
     compare_video([run("iansmc-matched-m1.2-mujoco"), run("iansmc-matched-m1.2-analytic")], vdir / "ghost_iansmc_matched.mp4",
                   report_settings(1, end=VIDEO_END, workers=workers), ghost=True)

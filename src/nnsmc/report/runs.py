@@ -114,7 +114,7 @@ _shared: Any = None  # the reproduction's worker processes (:func:`shared_pool`)
 
 @contextlib.contextmanager
 def shared_pool(workers: int) -> Iterator[Any]:
-    """Within the block, every :func:`start_jobs` (so :func:`run_jobs`) and :func:`pool_map` with
+    """Within the block, every :func:`start_jobs` (so :func:`run_jobs`) and :func:`pool_map_async` with
     more than one worker runs in one set of ``workers`` spawned processes.
 
     A worker costs about 1 s of CPU to start (an interpreter, nnsmc, numba's cached kernels,
@@ -177,21 +177,19 @@ def run_jobs(worker: Callable[[Any], dict], jobs: list, workers: int, progress: 
 
 
 def pool_map_async(worker: Callable[[Any], Any], jobs: list, workers: int) -> Callable[[], list[Any]]:
-    """:func:`pool_map`, started now in the shared pool (else when the result is asked for);
-    returns the function that waits for the results."""
+    """``worker(job)`` of every job, the results in the order of ``jobs``: started now in the shared
+    pool (:func:`shared_pool`), else when they are asked for (in ``workers`` spawned processes, or in
+    this one); returns the function that waits for the results."""
     if workers > 1 and _shared is not None and jobs:
         return _shared.map_async(worker, jobs, chunksize=1).get
-    return lambda: pool_map(worker, jobs, workers)
 
+    def here() -> list[Any]:
+        if workers <= 1 or len(jobs) <= 1:
+            return [worker(job) for job in jobs]
+        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            return pool.map(worker, jobs, chunksize=1)
 
-def pool_map(worker: Callable[[Any], Any], jobs: list, workers: int) -> list[Any]:
-    """``worker(job)`` of every job in the order of ``jobs`` (:func:`start_jobs`'s processes)."""
-    if workers > 1 and _shared is not None:
-        return _shared.map(worker, jobs, chunksize=1)
-    if workers <= 1 or len(jobs) <= 1:
-        return [worker(job) for job in jobs]
-    with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-        return pool.map(worker, jobs, chunksize=1)
+    return here
 
 
 def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:

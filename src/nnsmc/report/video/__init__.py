@@ -22,7 +22,7 @@ a reflectance of 0.05 it is barely visible and draws the scene twice, about 3x
 the render time), and videos are drawn without multisampling (``samples=0``,
 1.7x faster; H.264 hides the difference; posters keep the twin's 4).  Shadows
 are kept by default (``shadows=False``, ``render --no-shadows``: about 2x faster,
-17.3 against 8.9 ms per 480x360 panel here; ``nnsmc reproduce`` draws its videos without them).
+BENCHMARKS.md's bench_render; ``nnsmc reproduce`` draws its videos without them).
 
 The entry points are :func:`write_video`, :func:`render_frames` and
 :func:`write_poster`, driven by a :class:`Job` that :func:`make_job` builds from

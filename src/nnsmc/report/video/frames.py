@@ -15,6 +15,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from ...errors import InputError, RenderError
+from ...resources import reserve
 from ... import systems
 from .. import gl
 from . import camera
@@ -220,25 +221,19 @@ def _ring(path: str, job: Job, slots: int | None = None) -> np.ndarray:
 
 
 def _frame_file(nbytes: int) -> str:
-    """A new file of ``nbytes`` bytes, allocated (not sparse), in memory (``/dev/shm``) where it has
-    room, else in the temporary directory: a worker writing into a sparse file on a full tmpfs would
-    die of SIGBUS, an allocation that does not fit fails here instead."""
+    """A new file of ``nbytes`` reserved bytes (:func:`nnsmc.resources.reserve`), in memory
+    (``/dev/shm``) where it has room, else in the temporary directory."""
     shm = "/dev/shm"
     for where in ((shm,) if os.access(shm, os.W_OK) else ()) + (None,):
         fd, path = tempfile.mkstemp(prefix="nnsmc-frames-", dir=where)
         try:
-            if hasattr(os, "posix_fallocate"):
-                os.posix_fallocate(fd, 0, nbytes)
-            else:  # pragma: no cover - not Linux
-                os.ftruncate(fd, nbytes)
-            return path
-        except OSError as exc:
+            if reserve(fd, nbytes):
+                return path
             os.unlink(path)
-            if where is None:
-                raise RenderError(f"no room for the {nbytes / 2**20:.0f} MiB of frames in flight: {exc}") from None
         finally:
             os.close(fd)
-    raise AssertionError("unreachable")
+    raise RenderError(f"no room for the {nbytes / 2**20:.0f} MiB of frames in flight in /dev/shm "
+                      f"or {tempfile.gettempdir()}")
 
 
 class RenderPool:

@@ -169,9 +169,9 @@ def report_settings(panels: int = 1, **overrides: Any) -> "VideoSettings":
     """The settings of a video ``nnsmc reproduce`` writes with ``panels`` panels side by side.
 
     ``chosen``, for the report's time on a CPU renderer (a dozen videos; measured on llvmpipe):
-    no shadows (8.9 against 17.3 ms per 480x360 panel), :data:`REPORT_FPS` frames a second,
-    480x360 for one panel and 400x300 a panel for several (an 8 s 3-panel comparison: 2.4 s
-    on 2 cores, against 4.1 s at 480x360 and 30 fps).  ``nnsmc render`` redraws any of the
+    no shadows, :data:`REPORT_FPS` frames a second, 480x360 for one panel and 400x300 a panel for
+    several (an 8 s 3-panel comparison: about 2 s on 2 cores, 5x less than at ``nnsmc render``'s
+    defaults; ``benchmarks/bench_render.py``).  ``nnsmc render`` redraws any of the
     report's runs at its own defaults (640x480, 30 fps, shadows).
     """
     size = {"width": 480, "height": 360} if panels <= 1 else {"width": 400, "height": 300}
