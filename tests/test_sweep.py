@@ -465,9 +465,9 @@ def test_kernels_keep_numpy_semantics_for_bad_values():
     X = np.zeros((4, 2))
     kernels.rk4_step(P, X, np.zeros(2), 0.0, 1e-3, True, True, True, True, True, np.zeros(2), np.ones(2))
     assert not np.isfinite(X).any()
-    assert math.isnan(kernels._sign(math.nan)) and kernels._sign(-0.0) == 0.0 and kernels._sign(-2.0) == -1.0
-    assert math.isnan(kernels._clip(math.nan, -1.0, 1.0)) and kernels._clip(3.0, -1.0, 1.0) == 1.0
-    assert math.isnan(kernels._max(math.nan, 1.0)) and math.isnan(kernels._max(1.0, math.nan))
+    assert math.isnan(kernels.sign(math.nan)) and kernels.sign(-0.0) == 0.0 and kernels.sign(-2.0) == -1.0
+    assert math.isnan(kernels.clip(math.nan, -1.0, 1.0)) and kernels.clip(3.0, -1.0, 1.0) == 1.0
+    assert math.isnan(kernels.maximum(math.nan, 1.0)) and math.isnan(kernels.maximum(1.0, math.nan))
     spec = _random_spec("analytic", "none", 0.1, ("smc-sat",), n=2)
     ctrl = make_batch_controller(spec.configs["smc-sat"], 2)
     u = ctrl(0.0, np.array([0.0, math.nan]), np.zeros(2), np.zeros(2), np.zeros(2))

@@ -14,7 +14,7 @@ eq. 29 with the sign that makes eq. 31 cancel (docs/paper.md §3: the printed on
 ``adapt_sign = "printed"`` flips all three (eq. 29 as printed).  The laws are
 integrated with explicit Euler at the control period; widths are kept above
 ``sigma_min`` (a projection the paper does not state; without it a width can
-cross zero and the basis becomes undefined).  The law is :func:`nnsmc.kernels.iansmc`,
+cross zero and the basis becomes undefined).  The law is :func:`nnsmc.kernels.iansmc_one`,
 the one the batched sweep runs.
 """
 

@@ -91,7 +91,7 @@ class NNSMC(Controller):
         self.scale = 1.0 / np.array([p["rbf_span_ydot"], p["rbf_span_theta"], p["rbf_span_thetadot"]], dtype=float)
         self.centres = np.ascontiguousarray(grid_centres((1.0, 1.0, 1.0), int(p["rbf_per_dim"])))
         self.widths = np.full(len(self.centres), float(p["rbf_width"]))
-        # the compiled law's constants (nnsmc.kernels.nnsmc), shared with the batched sweep
+        # the compiled law's constants (nnsmc.kernels.nnsmc_one), shared with the batched sweep
         surf = self.surf
         self.sc = np.array([surf.c1, surf.c2, surf.alpha1, surf.alpha2, self.yd], dtype=float)
         self.pc = systems.of(self.nominal).constants(self.nominal)

@@ -25,10 +25,10 @@ trials), stays in cache, and the groups share the threads from one queue, so a
 core slowed by other load no longer holds the others up (docs/sweeps.md §9).
 
 The compiled pieces (:func:`~nnsmc.kernels.step_all`,
-:func:`~nnsmc.kernels.law`, :func:`~nnsmc.kernels.run_steps`) live
-in :mod:`nnsmc.kernels` with the laws they call: numba decides whether a
-cached function is stale from its own file only, so a law edited in another
-file would leave a stale compiled loop behind.  Pointers are passed as 64-bit
+:func:`~nnsmc.kernels.law`, :func:`~nnsmc.kernels.run_steps`) are cached on
+disk; numba decides whether a cached function is stale from its own file only,
+so :mod:`nnsmc.kernels.cache` drops the whole core's cache when any of its files
+changes (a law edited in another file would otherwise leave a stale loop).  Pointers are passed as 64-bit
 integers and called through LLVM ``inttoptr``, so the compiled code holds no
 address and can be cached on disk.
 

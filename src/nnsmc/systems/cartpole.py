@@ -84,7 +84,7 @@ def pole_length(p: CartPoleParams) -> float:
 
 
 def push_constants(p: CartPoleParams) -> tuple[float, float]:
-    """``(M + m, L)``: the push's lever on the bob (:func:`nnsmc.kernels._stage`)."""
+    """``(M + m, L)``: the push's lever on the bob (:func:`nnsmc.kernels.rk4_step`)."""
     return p.M + p.m, p.L
 
 
