@@ -2,8 +2,8 @@
 
 :func:`scenario_accel` is what the analytic RK4 adds at each of its stages
 (:mod:`nnsmc.kernels.analytic`) and what MuJoCo's disturbance callback adds at each of its
-stages (:mod:`nnsmc.plants.mujoco_disturbance`); :func:`equivalent_along` recomputes a
-run's true equivalent control with them.
+stages (:mod:`nnsmc.plants.mujoco_disturbance`), in two parts, the time's and the state's;
+:func:`equivalent_along` recomputes a run's true equivalent control with them.
 """
 
 from __future__ import annotations
@@ -16,22 +16,39 @@ from .dynamics import equivalent_control
 from .numeric import JIT
 
 
-# --- the scenario's disturbances (eq. 14) -----------------------------------------------
 @njit(**JIT)
 def scenario_accel(d1, d2_amp, d2_omega, d2_phase, fu1, fu2, t, y, yv, th, use_fu1, use_d2, use_fu2):
     """``(a_y, a_theta)`` of eq. 14, the arithmetic of :meth:`nnsmc.scenarios.Scenario.accel`.
 
-    The one compiled definition: the batched analytic plant (:func:`_accel`) and MuJoCo's
-    disturbance callback (:mod:`nnsmc.plants.mujoco_disturbance`) both call it.  A term
-    whose ``use_*`` flag is off has a zero gain and is left out (adding an exact zero
+    The one compiled definition: the batched analytic plant (:func:`nnsmc.kernels.rk4_step`)
+    and MuJoCo's disturbance callback (:mod:`nnsmc.plants.mujoco_disturbance`) both call its
+    two parts, the time's term (:func:`time_accel`) and the state's (:func:`state_accel`).
+    A term whose ``use_*`` flag is off has a zero gain and is left out (adding an exact zero
     changes nothing for a finite state; it saves a sin or cos).
     """
+    return state_accel(d1, fu1, fu2, time_accel(d2_amp, d2_omega, d2_phase, t, use_d2), y, yv, th, use_fu1, use_fu2)
+
+
+@njit(inline="always", **JIT)
+def time_accel(d2_amp, d2_omega, d2_phase, t, use_d2):
+    """The unmatched sine ``d2 = amp sin(omega t + phase)`` on theta_ddot (0 when not ``use_d2``).
+
+    Its own function because it depends on the time alone: RK4's two middle stages share
+    theirs (the same ``t + dt/2``, so the same bits, one sine fewer a step).
+    """
+    if use_d2:
+        return d2_amp * math.sin(d2_omega * t + d2_phase)
+    return 0.0
+
+
+@njit(inline="always", **JIT)
+def state_accel(d1, fu1, fu2, a_d2, y, yv, th, use_fu1, use_fu2):
+    """``(a_y, a_theta)`` of eq. 14 given the time's term ``a_d2``: ``d1 + fu1 y cos y`` and
+    ``a_d2 + fu2 theta cos y_dot``."""
     a_y = d1
     if use_fu1:
         a_y = d1 + fu1 * y * math.cos(y)
-    a_th = 0.0
-    if use_d2:
-        a_th = d2_amp * math.sin(d2_omega * t + d2_phase)
+    a_th = a_d2
     if use_fu2:
         a_th = a_th + fu2 * th * math.cos(yv)
     return a_y, a_th

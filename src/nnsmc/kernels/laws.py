@@ -60,6 +60,27 @@ def rbf_scalar(s, m, sigma, phi, dm, ds):
 
 
 @njit(inline="always", **JIT)
+def _values(sc, pc):
+    """The surface's constants ``sc`` (5) and the nominal plant's ``pc`` (6) as tuples.
+
+    A law's per-trial function is inlined into a loop; an array handed to it costs numba's
+    reference counting (atomic operations) at every trial where the function branches, a tuple
+    costs nothing: the batched iansmc measured 85 ns a trial with the arrays, 67 with tuples.
+    """
+    return (sc[0], sc[1], sc[2], sc[3], sc[4]), (pc[0], pc[1], pc[2], pc[3], pc[4], pc[5])
+
+
+@njit(inline="always", **JIT)
+def _three(a):
+    return a[0], a[1], a[2]
+
+
+@njit(inline="always", **JIT)
+def _four(a):
+    return a[0], a[1], a[2], a[3]
+
+
+@njit(inline="always", **JIT)
 def _smc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max):
     """``u = ueq - eta sw(S) / g_S`` (eq. 13), limited to ``u_max`` (inf: none); returns ``(u, S, ueq, usw)``.
 
@@ -75,7 +96,8 @@ def _smc(sc, pc, y, v, th, w, sn, cs, neg_eta, phi, use_sign, u_max):
 @njit(**JIT)
 def smc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max):
     """:func:`_smc` of one trial."""
-    return _smc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max)
+    sv, pv = _values(sc, pc)
+    return _smc(sv, pv, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max)
 
 
 @njit(inline="always", **JIT)
@@ -123,7 +145,8 @@ def iansmc_one(sc, pc, y, v, th, w, neg_eta, phi, use_sign, u_max, eta1, eta2, e
         ww = ww + W[0, j] * W[0, j]
         ms = ms + m[0, j]
         ss = ss + sigma[0, j]
-    u, s, ueq, usw, psi = _iansmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max,
+    sv, pv = _values(sc, pc)
+    u, s, ueq, usw, psi = _iansmc(sv, pv, y, v, th, w, math.sin(th), math.cos(th), neg_eta, phi, use_sign, u_max,
                                   eta1, eta2, eta3, sign_dt, sigma_min, W, m, sigma, 0, np.empty(k))
     return u, s, ueq, usw, psi, math.sqrt(ww), ms / k, ss / k
 
@@ -183,8 +206,9 @@ def nnsmc_one(sc, pc, y, v, th, w, neg_K, phi, use_sign, dt, gamma, scale, centr
               model_target=False):
     """:func:`_nnsmc` of one trial (``W``, ``prev_phi`` (1, k), ``prev`` (1, 4)); its signals add ``|W|``
     after the update."""
-    u, s, ueq, acc, usw = _nnsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_K, phi, use_sign, dt, gamma,
-                                 scale, centres, w2, started, W, prev, prev_phi, 0, np.empty(W.shape[1]),
+    sv, pv = _values(sc, pc)
+    u, s, ueq, acc, usw = _nnsmc(sv, pv, y, v, th, w, math.sin(th), math.cos(th), neg_K, phi, use_sign, dt, gamma,
+                                 _three(scale), centres, w2, started, W, prev, prev_phi, 0, np.empty(W.shape[1]),
                                  model_target)
     ww = 0.0
     for j in range(W.shape[1]):
@@ -207,7 +231,7 @@ def _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, i):
 @njit(**JIT)
 def lqr_one(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost):
     """:func:`_lqr` of one trial (``cost`` (1, 1))."""
-    return _lqr(K, yd, e_max, y, v, th, w, u_max, q, r, dt, cost, 0)
+    return _lqr(_four(K), yd, e_max, y, v, th, w, u_max, _four(q), r, dt, cost, 0)
 
 
 @njit(inline="always", **JIT)
@@ -227,7 +251,8 @@ def _stsmc(sc, pc, y, v, th, w, sn, cs, neg_k1, k2, dt, u_max, wint, i):
 @njit(**JIT)
 def stsmc_one(sc, pc, y, v, th, w, neg_k1, k2, dt, u_max, wint):
     """:func:`_stsmc` of one trial (``wint`` (1, 1))."""
-    return _stsmc(sc, pc, y, v, th, w, math.sin(th), math.cos(th), neg_k1, k2, dt, u_max, wint, 0)
+    sv, pv = _values(sc, pc)
+    return _stsmc(sv, pv, y, v, th, w, math.sin(th), math.cos(th), neg_k1, k2, dt, u_max, wint, 0)
 
 
 # law kinds of :func:`law` (BatchController.fast)
@@ -309,28 +334,34 @@ def law(kind, P, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, out):
             out[i] = f
     elif kind == LAW_SMC:
         neg_eta, phi, use_sign, u_max = _smc_p(P)
+        sv, pv = _values(sc, pc)
         for i in range(n):
-            out[i] = _smc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max)[0]
+            out[i] = _smc(sv, pv, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max)[0]
     elif kind == LAW_IANSMC:
         neg_eta, phi, use_sign, u_max, eta1, eta2, eta3, sign_dt, sigma_min = _iansmc_p(P)
+        sv, pv = _values(sc, pc)
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
-            out[i] = _iansmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max, eta1, eta2,
+            out[i] = _iansmc(sv, pv, y[i], v[i], th[i], w[i], S[i], C[i], neg_eta, phi, use_sign, u_max, eta1, eta2,
                              eta3, sign_dt, sigma_min, A[0], A[1], A[2], i, scratch)[0]
     elif kind == LAW_NNSMC:
         neg_K, phi, use_sign, dt, gamma, started, model_target = _nnsmc_p(P)
+        sv, pv = _values(sc, pc)
+        zv = _three(V1)
         scratch = np.empty(A[0].shape[1])
         for i in range(n):
-            out[i] = _nnsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_K, phi, use_sign, dt, gamma, V1, M2, V2,
+            out[i] = _nnsmc(sv, pv, y[i], v[i], th[i], w[i], S[i], C[i], neg_K, phi, use_sign, dt, gamma, zv, M2, V2,
                             started, A[0], A[1], A[2], i, scratch, model_target)[0]
     elif kind == LAW_LQR:
         yd, e_max, u_max, r, dt = _lqr_p(P)
+        kv, qv = _four(V1), _four(V2)
         for i in range(n):
-            out[i] = _lqr(V1, yd, e_max, y[i], v[i], th[i], w[i], u_max, V2, r, dt, A[0], i)[0]
+            out[i] = _lqr(kv, yd, e_max, y[i], v[i], th[i], w[i], u_max, qv, r, dt, A[0], i)[0]
     else:  # LAW_STSMC
         neg_k1, k2, dt, u_max = _stsmc_p(P)
+        sv, pv = _values(sc, pc)
         for i in range(n):
-            out[i] = _stsmc(sc, pc, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, A[0], i)[0]
+            out[i] = _stsmc(sv, pv, y[i], v[i], th[i], w[i], S[i], C[i], neg_k1, k2, dt, u_max, A[0], i)[0]
 
 
 @njit(**JIT)
