@@ -310,10 +310,14 @@ def main() -> int:
         lines.append(f"| {plant}, {c} | {dur:g} s | {m['seconds']:.1f} | {m['parent']:.0f} | {m['worker']:.0f} | {ok} |")
     lines += ["", "Metrics are streamed (a few numbers per trial), so memory does not grow with the duration; a chunk "
               "holds its trials' state, controllers and, for MuJoCo, its 256 models.  The analytic step is bound by "
-              "libm: with all of the paper's disturbances a trial's step evaluates 19 sin/cos (~9 ns each; the law's "
-              "pair is shared with the first RK4 stage), iansmc adds one exp per RBF node (5); nnsmc's bound is its "
-              "network, 27 Gaussian nodes, i.e. 27 exp and three 27-term dot products per trial and step, more than "
-              "the whole RK4 step.  docs/sweeps.md §9 says what bounds the MuJoCo ratio.", END]
+              "libm: with all of the paper's disturbances a trial's step evaluates 19 sin/cos (~9 ns each): theta's "
+              "pair at each of the four RK4 stages (the first shared with the law), cos y and cos y_dot of the state "
+              "terms at each stage, and the time term's sine at t, t + dt/2 (the two middle stages share it) and "
+              "t + dt; iansmc adds one exp per RBF node (5); nnsmc's bound is its network, 27 Gaussian nodes, i.e. "
+              "27 exp and three 27-term dot products per trial and step, more than the whole RK4 step.  Beyond the "
+              "steps, an analytic trial costs ~0.2 ms to draw and build (numpy's SeedSequence and PCG64 for each "
+              "of its 5 random parameters: ~7 % of a 10 s iansmc trial) and each worker ~1 s to start (numba's "
+              "first compiled call imports scipy.linalg).  docs/sweeps.md §9 says what bounds the MuJoCo ratio.", END]
     section = "\n".join(lines)
     print(section)
     if not args.no_write:
