@@ -234,3 +234,23 @@ def test_render_draws_any_systems_twin_and_checks_system(tmp_path):
 
     image = np.asarray(Image.open(poster).convert("RGB"), dtype=float)
     assert image.std() > 10  # a picture, not a blank frame
+
+
+@pytest.mark.parametrize("name", sorted(systems.SYSTEMS))
+def test_a_twin_missing_a_part_is_refused_in_one_line_naming_the_parts(name):
+    """Every system writes its parameters into the parts of its twin it names; a twin without
+    one of them (here its last geom renamed) is refused with the list, not an AttributeError."""
+    import mujoco
+
+    from nnsmc.errors import ModelError
+
+    S = systems.get(name)
+    spec = mujoco.MjSpec.from_file(str(S.model_path))
+    S.apply_params(spec, S.params_class())  # the shipped twin has every part
+    spec = mujoco.MjSpec.from_file(str(S.model_path))
+    named = [g for g in spec.geoms if g.name]
+    renamed = named[-1]
+    renamed.name = "not_a_part"
+    with pytest.raises(ModelError, match=r"must have bodies '.+' and geoms '.+'") as err:
+        S.apply_params(spec, S.params_class())
+    assert "\n" not in str(err.value)

@@ -1,17 +1,21 @@
-"""What the family's parameter records share: validation by their declarations, the mass factor, the dict.
+"""What the family's systems share: validation of their parameter records by their declarations, the mass
+factor, the dict, and the lookup of the parts of a parsed MJCF twin (:func:`twin_parts`).
 
 A system's ``Params`` is a frozen dataclass whose fields are its ``PARAMS`` (each a
 :class:`nnsmc.params.Param`); it inherits :class:`DeclaredParams` and names, as plain class
 attributes, its declarations (``_DECLARED``) and the fields a mass error scales (``_SCALED``).
+The class names both as keywords (``class Params(DeclaredParams, declared=PARAMS,
+scaled=MASS_NAMES)``), and its fields and their documentation are made from the declarations
+(one float each, its default the declared one, in their order): a parameter is named once.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import fields, replace
-from typing import Any
+from typing import Any, Sequence
 
-from ..errors import InputError
+from ..errors import InputError, ModelError
 
 TINY = 2.2250738585072014e-308  # smallest normal float: a product below it has underflowed
 
@@ -26,6 +30,30 @@ class DeclaredParams:
 
     _DECLARED: dict[str, Any] = {}
     _SCALED: tuple[str, ...] = ()
+
+    def __init_subclass__(cls, declared: dict[str, Any] | None = None, scaled: tuple[str, ...] = (),
+                          **kwargs: Any) -> None:
+        """``class Params(DeclaredParams, declared=PARAMS, scaled=MASS_NAMES)``: one float field per
+        declaration, its default the declared one, in their order (made before ``@dataclass`` reads
+        the class), and a numpydoc ``Parameters`` section from the declarations' texts."""
+        super().__init_subclass__(**kwargs)
+        if declared is None:
+            return  # a subclass of a system's record (the pendubot's of the two-link one) keeps its fields
+        cls._DECLARED, cls._SCALED = declared, tuple(scaled)
+        cls.__annotations__ = {name: "float" for name in declared}
+        for name, decl in declared.items():
+            setattr(cls, name, decl.default)
+        entries = [f"    {name} : float\n        {decl.doc} (default {decl.default!r}, {decl.source}; {decl.check})"
+                   for name, decl in declared.items()]
+        cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n\n    Parameters\n    ----------\n" + "\n".join(entries) + "\n"
+
+    def __post_init__(self) -> None:
+        self.check_declared()
+        self.check_steppable()
+
+    def check_steppable(self) -> None:
+        """Refuse, in one line, values whose constants floating point cannot step: each system's own
+        rule, beside its closed form (none here)."""
 
     def check_declared(self) -> None:
         """Every field a number within its declaration (:meth:`nnsmc.params.Param.validate`), else one line."""
@@ -48,3 +76,19 @@ class DeclaredParams:
     def as_dict(self) -> dict[str, float]:
         """Every parameter by name, as floats."""
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}  # type: ignore[arg-type]
+
+
+def twin_parts(spec: Any, what: str, bodies: Sequence[str], geoms: Sequence[str]) -> tuple[Any, ...]:
+    """The bodies ``bodies``, then the geoms ``geoms``, of the parsed twin ``spec`` (an ``MjSpec``).
+
+    A missing part is refused in one line (:class:`~nnsmc.errors.ModelError`) naming them all:
+    ``"{what} must have bodies 'a', 'b' and geoms 'c', 'd'"``.
+    """
+    try:
+        parts = tuple(spec.body(n) for n in bodies) + tuple(spec.geom(n) for n in geoms)
+    except Exception:  # a spec that is not one: refused as a missing part
+        parts = (None,)
+    if any(part is None for part in parts):
+        listed = lambda names: ", ".join(f"'{n}'" for n in names)  # noqa: E731
+        raise ModelError(f"{what} must have bodies {listed(bodies)} and geoms {listed(geoms)}")
+    return parts

@@ -15,6 +15,7 @@ import numpy as np
 from ..model import CartPoleParams, PlantConstants, energy as _energy, linearise as _linearise
 from ..model import mass_matrix as _mass_matrix
 from ..params import PLANT_PARAMS
+from .base import twin_parts
 
 NAME = "cartpole"
 SUMMARY = "cart-pendulum of the paper: a cart on a rail driven by a force, a passive pendulum balanced upright"
@@ -90,15 +91,7 @@ def push_constants(p: CartPoleParams) -> tuple[float, float]:
 
 def apply_params(spec: Any, p: CartPoleParams) -> None:
     """Write ``p`` into the parsed twin (bodies ``cart``, ``pole``, geoms ``rod``, ``bob``)."""
-    from ..errors import ModelError
-
-    try:
-        cart, pole = spec.body("cart"), spec.body("pole")
-        rod, bob = spec.geom("rod"), spec.geom("bob")
-    except Exception:
-        cart = None
-    if cart is None or pole is None or rod is None or bob is None:
-        raise ModelError("the MJCF twin must have bodies 'cart', 'pole' and geoms 'rod', 'bob'")
+    cart, pole, rod, bob = twin_parts(spec, "the MJCF twin", ("cart", "pole"), ("rod", "bob"))
     cart.mass = p.M
     pole.mass = p.m
     pole.ipos = [0.0, 0.0, p.lc]

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import kernels
 from ..errors import InputError
-from .base import TINY, DeclaredParams
+from .base import TINY, DeclaredParams, twin_parts
 from ..params import Param
 
 NAME = "crane"
@@ -61,31 +61,10 @@ POINT_INERTIA = 1e-12
 
 
 @dataclass(frozen=True)
-class Params(DeclaredParams):
-    """Physical parameters of the overhead crane (defaults: :data:`PARAMS`).
+class Params(DeclaredParams, declared=PARAMS, scaled=MASS_NAMES):
+    """Physical parameters of the overhead crane (defaults: :data:`PARAMS`)."""
 
-    Parameters
-    ----------
-    M : float
-        Trolley mass [kg], > 0.
-    m : float
-        Load mass [kg], > 0 (a point mass).
-    l : float
-        Cable length, pivot to load [m], > 0.
-    g : float
-        Gravity [m/s²], > 0.
-    """
-
-    _DECLARED = PARAMS  # (no annotations: not dataclass fields)
-    _SCALED = MASS_NAMES
-
-    M: float = PARAMS["M"].default
-    m: float = PARAMS["m"].default
-    l: float = PARAMS["l"].default  # noqa: E741 (the usual name of the cable length)
-    g: float = PARAMS["g"].default
-
-    def __post_init__(self) -> None:
-        self.check_declared()
+    def check_steppable(self) -> None:
         # terms_closed divides by det M(q) = (M + m) I - (m l cos theta)², smallest at theta = 0,
         # where it is M m l²: refuse values whose constants under- or overflow, or whose
         # determinant is rounding noise (M << m: M + m == m), instead of stepping NaN later.
@@ -160,15 +139,7 @@ def apply_params(spec: Any, p: Params) -> None:
     Edits bodies ``trolley`` (mass) and ``load`` (mass, centre of mass at the cable's end,
     :data:`POINT_INERTIA`), the geoms ``cable`` and ``load`` and gravity.
     """
-    from ..errors import ModelError
-
-    try:
-        trolley, load = spec.body("trolley"), spec.body("load")
-        cable, bob = spec.geom("cable"), spec.geom("load")
-    except Exception:
-        trolley = None
-    if trolley is None or load is None or cable is None or bob is None:
-        raise ModelError("the crane twin must have bodies 'trolley', 'load' and geoms 'cable', 'load'")
+    trolley, load, cable, bob = twin_parts(spec, "the crane twin", ("trolley", "load"), ("cable", "load"))
     trolley.mass = float(p.M)
     load.mass = float(p.m)
     load.ipos = [0.0, 0.0, -float(p.l)]

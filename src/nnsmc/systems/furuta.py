@@ -43,7 +43,7 @@ import numpy as np
 
 from .. import kernels
 from ..errors import InputError
-from .base import TINY, DeclaredParams
+from .base import TINY, DeclaredParams, twin_parts
 from ..params import Param
 
 NAME = "furuta"
@@ -81,30 +81,10 @@ ROD_AXIS_INERTIA = 2e-15
 
 
 @dataclass(frozen=True)
-class Params(DeclaredParams):
-    """Physical parameters of the rotary pendulum (defaults: :data:`PARAMS`, the QUBE-Servo 2).
+class Params(DeclaredParams, declared=PARAMS, scaled=MASS_NAMES):
+    """Physical parameters of the rotary pendulum (defaults: :data:`PARAMS`, the QUBE-Servo 2)."""
 
-    Parameters
-    ----------
-    m_r, L_r : float
-        Arm mass [kg] and length, pivot to the pendulum's hinge [m], > 0.
-    m_p, L_p : float
-        Pendulum mass [kg] and length [m], > 0.
-    g : float
-        Gravity [m/s²], > 0.
-    """
-
-    _DECLARED = PARAMS  # (no annotations: not dataclass fields)
-    _SCALED = MASS_NAMES
-
-    m_r: float = PARAMS["m_r"].default
-    L_r: float = PARAMS["L_r"].default
-    m_p: float = PARAMS["m_p"].default
-    L_p: float = PARAMS["L_p"].default
-    g: float = PARAMS["g"].default
-
-    def __post_init__(self) -> None:
-        self.check_declared()
+    def check_steppable(self) -> None:
         # terms_closed multiplies the constants pairwise and divides by det M = (J0 + J2 sin²) J2 - K² cos²,
         # smallest at theta = 0 (J0 J2 - K² = m_r L_r² J2 / 3 + m_p L_r² J_p > 0): refuse values whose
         # constants or their products under- or overflow, or whose determinant is rounding noise.
@@ -193,15 +173,8 @@ def apply_params(spec: Any, p: Params) -> None:
     hinge at the arm's tip, mass, centre at ``L_p / 2``, rod inertia; :data:`ROD_AXIS_INERTIA`
     about each rod's own axis), the geoms ``arm``, ``pendulum``, ``tip`` and gravity.
     """
-    from ..errors import ModelError
-
-    try:
-        arm, pend = spec.body("arm"), spec.body("pendulum")
-        arm_rod, pend_rod, tip = spec.geom("arm"), spec.geom("pendulum"), spec.geom("tip")
-    except Exception:
-        arm = None
-    if arm is None or pend is None or arm_rod is None or pend_rod is None or tip is None:
-        raise ModelError("the Furuta twin must have bodies 'arm', 'pendulum' and geoms 'arm', 'pendulum', 'tip'")
+    arm, pend, arm_rod, pend_rod, tip = twin_parts(spec, "the Furuta twin", ("arm", "pendulum"),
+                                                   ("arm", "pendulum", "tip"))
     L_r, L_p = float(p.L_r), float(p.L_p)
     arm.mass = float(p.m_r)
     arm.ipos = [0.5 * L_r, 0.0, 0.0]

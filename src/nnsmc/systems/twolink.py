@@ -44,7 +44,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .base import TINY, DeclaredParams, is_number
+from .base import TINY, DeclaredParams, is_number, twin_parts
 from ..params import Param
 
 # --- the RealAIGym double pendulum, design C.1, model_1.0 (data/system_identification/
@@ -81,38 +81,10 @@ _DET_FLOOR = 1e-12
 
 
 @dataclass(frozen=True)
-class TwoLinkParams(DeclaredParams):
-    """Physical parameters of the two-link mechanism (defaults: :data:`PARAMS`).
+class TwoLinkParams(DeclaredParams, declared=PARAMS, scaled=MASS_NAMES):
+    """Physical parameters of the two-link mechanism (defaults: :data:`PARAMS`)."""
 
-    Parameters
-    ----------
-    m1, m2 : float
-        Link masses [kg], > 0.
-    L1, L2 : float
-        Link lengths, joint to joint and joint to tip [m], > 0.
-    l1, l2 : float
-        Joint to the link's centre of mass [m], >= 0.
-    J1, J2 : float
-        Inertia of each link about its centre of mass [kg m²], >= 0.
-    g : float
-        Gravity [m/s²], > 0.
-    """
-
-    _DECLARED = PARAMS  # (no annotations: not dataclass fields)
-    _SCALED = MASS_NAMES
-
-    m1: float = PARAMS["m1"].default
-    m2: float = PARAMS["m2"].default
-    L1: float = PARAMS["L1"].default
-    L2: float = PARAMS["L2"].default
-    l1: float = PARAMS["l1"].default
-    l2: float = PARAMS["l2"].default
-    J1: float = PARAMS["J1"].default
-    J2: float = PARAMS["J2"].default
-    g: float = PARAMS["g"].default
-
-    def __post_init__(self) -> None:
-        self.check_declared()
+    def check_steppable(self) -> None:
         # The closed form divides by det M and multiplies the constants pairwise: refuse values
         # whose constants under- or overflow instead of stepping NaN later.
         try:
@@ -278,17 +250,8 @@ def apply_params(spec: "mujoco.MjSpec", p: TwoLinkParams) -> None:  # noqa: F821
     the capsules ``link1``, ``link2``, the spheres ``elbow``, ``tip`` and gravity; the caller
     compiles.  A zero ``J`` is written as :data:`POINT_INERTIA` (MuJoCo rejects zero).
     """
-    from ..errors import ModelError
-
-    try:
-        link1, link2 = spec.body("link1"), spec.body("link2")
-        geoms = spec.geom("link1"), spec.geom("link2"), spec.geom("elbow"), spec.geom("tip")
-    except Exception:
-        link1 = None
-        geoms = (None,)
-    if link1 is None or link2 is None or any(g is None for g in geoms):
-        raise ModelError("a two-link twin must have bodies 'link1', 'link2' and geoms 'link1', 'link2', 'elbow', 'tip'")
-    rod1, rod2, elbow, tip = geoms
+    link1, link2, rod1, rod2, elbow, tip = twin_parts(spec, "a two-link twin", ("link1", "link2"),
+                                                      ("link1", "link2", "elbow", "tip"))
     for body, m, l, J in ((link1, p.m1, p.l1, p.J1), (link2, p.m2, p.l2, p.J2)):
         body.mass = float(m)
         body.ipos = [0.0, 0.0, float(l)]
