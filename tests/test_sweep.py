@@ -287,29 +287,34 @@ def test_mujoco_trials_split_over_threads_give_the_same_bits():
         assert run_trials(spec, c, trials, nthread=2) == run_trials(spec, c, trials, nthread=1)
 
 
-def _python_loop_only(monkeypatch):
-    """The MuJoCo plant without its compiled stretches: every step through the Python loop."""
-    from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
+def _batch_plant(plant: str) -> type:
+    if plant == "mujoco":
+        from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
 
-    monkeypatch.setattr(BatchMujocoPlant, "fast_forward", None)
+        return BatchMujocoPlant
+    return BatchAnalyticPlant
 
 
-def _record_stretches(monkeypatch) -> list[tuple[int, int, int]]:
-    """``(k, k_next, how)`` of every compiled stretch that took at least one step."""
+def _python_loop_only(monkeypatch, plant: str = "mujoco"):
+    """The batched plant without its compiled stretches: every step through the Python loop."""
+    monkeypatch.setattr(_batch_plant(plant), "fast_forward", None)
+
+
+def _record_stretches(monkeypatch, plant: str = "mujoco", empty: bool = False) -> list[tuple[int, int, int]]:
+    """``(k, k_next, how)`` of every compiled stretch that took at least one step (``empty``: or none)."""
     import threading
 
-    from nnsmc.sweep.mujoco_batch import BatchMujocoPlant
-
-    seen, lock, real = [], threading.Lock(), BatchMujocoPlant.fast_forward
+    cls = _batch_plant(plant)
+    seen, lock, real = [], threading.Lock(), cls.fast_forward
 
     def spy(self, k, *args, **kwargs):
         k1, how, pending = real(self, k, *args, **kwargs)
-        if k1 > k:
+        if k1 > k or (empty and how >= 0):
             with lock:
                 seen.append((k, k1, how))
         return k1, how, pending
 
-    monkeypatch.setattr(BatchMujocoPlant, "fast_forward", spy)
+    monkeypatch.setattr(cls, "fast_forward", spy)
     return seen
 
 
@@ -379,6 +384,58 @@ def test_mujoco_compiled_loop_hands_a_non_finite_force_and_a_warning_to_python(m
     assert any("mjWARN_BADCTRL" in r for r in reasons)
     t_fail = [r["t_fail"] for r in fast]
     assert all(0.0 < t < 1.0 for t in t_fail)
+
+
+@pytest.mark.parametrize("controller, period", [(c, None) for c in ALL + ("none", "sine")]
+                         + [("iansmc", 0.005), ("nnsmc", 0.003)])
+def test_analytic_compiled_loop_gives_the_python_loop_bits(controller, period, monkeypatch):
+    # kernels.run_batch runs whole steps of engine._closed_loop for the analytic plant: the same loop,
+    # with trials that fall or blow up mid-stretch, with the force held (control_period), and with
+    # stretches cut anywhere by the progress reports (a report at every step, or none)
+    from nnsmc.kernels import RANGE_DONE, STATE_CHECK
+    from nnsmc.sweep import engine
+
+    sets = ["scenario=unmatched", "duration=0.8", 'randomize.theta0={dist="choice",values=[0.05,1.4,0.2]}',
+            'randomize.M={dist="choice",values=[20.0,1e-9,18.0]}',
+            'randomize.d2_phase={dist="uniform",low=0.0,high=6.28}'] + ([f"control_period={period}"] if period else [])
+    spec = load_spec(None, controllers=[controller], n=9, seed=3, sets=sets)
+    trials = [spec.trial(i) for i in range(spec.n)]
+    with monkeypatch.context() as mp:
+        stretches = _record_stretches(mp, "analytic")
+        fast = run_trials(spec, controller, trials)
+    with monkeypatch.context() as mp:
+        mp.setattr(engine, "REPORT_EVERY_S", 0.0)
+        every_step = run_trials(spec, controller, trials, report=lambda done: None)
+    with monkeypatch.context() as mp:
+        _python_loop_only(mp, "analytic")
+        slow = run_trials(spec, controller, trials)
+    assert fast == slow == every_step
+    hows = {how for _, _, how in stretches}
+    assert RANGE_DONE in hows and max(k1 - k for k, k1, _ in stretches) > 100  # the compiled path ran
+    if controller not in ("none", "sine"):  # the falls are found mid-stretch
+        assert STATE_CHECK in hows
+        reasons = {(r["reason"] or "").split(" ")[0] for r in fast}
+        assert "" in reasons and len(reasons) > 1  # some trials survive, some fail
+
+
+def test_analytic_compiled_loop_hands_a_non_finite_force_to_python(monkeypatch):
+    # nnsmc's weights overflow at their first update (step 1, inside a stretch) while the state is
+    # still finite: the law's state has advanced, so the loop must use that force, not call the law again
+    from nnsmc.kernels import BAD_FORCE
+
+    spec = load_spec(None, controllers=["nnsmc"], n=4, seed=3,
+                     sets=["scenario=unmatched", "duration=0.5", "nnsmc.gamma=1e308",
+                           'randomize.theta0={dist="choice",values=[0.05,0.2]}'])
+    trials = [spec.trial(i) for i in range(spec.n)]
+    with monkeypatch.context() as mp:
+        stretches = _record_stretches(mp, "analytic", empty=True)
+        fast = run_trials(spec, "nnsmc", trials)
+    with monkeypatch.context() as mp:
+        _python_loop_only(mp, "analytic")
+        assert run_trials(spec, "nnsmc", trials) == fast
+    reasons = [r["reason"] or "" for r in fast]
+    assert any(r.startswith("controller returned a non-finite force") for r in reasons), reasons
+    assert (1, 1, BAD_FORCE) in stretches, stretches  # met by the compiled loop at its first step
 
 
 def test_raw_mujoco_data_counts_warnings_as_the_bindings_do():
@@ -646,8 +703,9 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.slow
 def test_killed_three_times_with_a_foreign_and_a_corrupt_part_resumes_to_the_whole_table(run_cli, tmp_path):
+    # 24 chunks of 4 trials, each long enough (~0.1 s of compiled stepping) that three kills leave the sweep unfinished
     text = SPEC_TOML.replace("n = 12", "n = 96").replace('["smc-sat", "nnsmc"]', '["iansmc"]') \
-        .replace("duration = 1.0", "duration = 4.0")
+        .replace("duration = 1.0", "duration = 60.0")
     spec = spec_file(tmp_path, text)
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "nnsmc", "sweep", "--spec", str(spec), "--workers", "2", "--no-progress",

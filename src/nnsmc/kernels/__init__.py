@@ -16,7 +16,8 @@ Each piece is a numba function, driven alike by a single run and a sweep, in a m
 * :mod:`~nnsmc.kernels.native`: MuJoCo's C functions called from compiled code
   (:mod:`nnsmc.plants.mujoco_native` says how they are reached);
 * :mod:`~nnsmc.kernels.loops`: the compiled closed loops, a sweep's MuJoCo groups
-  (:func:`run_steps`) and ``nnsmc run``'s one trial on either plant (:func:`run_one`);
+  (:func:`run_steps`) and analytic chunks (:func:`run_batch`), and ``nnsmc run``'s one trial on
+  either plant (:func:`run_one`);
 * :mod:`~nnsmc.kernels.numeric`: numpy's sign, clip and maximum of one float, and the checks.
 
 The machine code is cached next to these files (later processes load it); :mod:`~nnsmc.kernels.cache`
@@ -44,7 +45,7 @@ from .dynamics import (DYN_ACROBOT, DYN_CARTPOLE, DYN_FURUTA, DYN_PENDUBOT, N_PC
 from .laws import (IANSMC_P, LAW_IANSMC, LAW_LQR, LAW_NNSMC, LAW_NONE, LAW_P, LAW_SINE, LAW_SMC, LAW_STSMC, LQR_P,
                    NNSMC_P, SINE_P, SMC_P, STSMC_P, iansmc_one, law, law_one, law_params, lqr_one, nnsmc_one,
                    rbf_scalar, sine_force, smc_one, stsmc_one)
-from .loops import BAD_FORCE, RANGE_DONE, STATE_CHECK, TIME_STUCK, WARNED, run_one, run_steps
+from .loops import BAD_FORCE, RANGE_DONE, STATE_CHECK, TIME_STUCK, WARNED, run_batch, run_one, run_steps
 from .metrics import confirm, confirm_rows
 from .native import mujoco_prepare, native_call2, native_call4, step_all, time_advanced
 from .numeric import JIT, all_finite, clip, maximum, sign, sincos, state_ok

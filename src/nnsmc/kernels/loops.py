@@ -1,5 +1,6 @@
-"""The compiled closed loops: a sweep's MuJoCo groups (:func:`run_steps`) and ``nnsmc run``'s one
-trial on either plant (:func:`run_one`), each step in the order of the Python loop it replaces.
+"""The compiled closed loops: a sweep's MuJoCo groups (:func:`run_steps`), a sweep's analytic chunk
+(:func:`run_batch`) and ``nnsmc run``'s one trial on either plant (:func:`run_one`), each step in the
+order of the Python loop it replaces.
 
 They stop with one of the codes below when Python must take over (a state to check, a bad force,
 MuJoCo's time stuck or a warning), and the Python loop goes on from there.
@@ -65,6 +66,39 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, qa, qp, time, ctrl, w
         step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out)
         if not time_advanced(ids, every, time, last_time, bad):
             return k + 1, TIME_STUCK
+    return k_end, RANGE_DONE
+
+
+@njit(**JIT)
+def run_batch(P, X, active, use_fu1, use_d2, use_fu2, pushed, k0, k_end, control_every, dt, th_lim, rail, u, unew,
+              kind, LP, sc, pc, V1, V2, M2, A,
+              rows0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out):
+    """Steps ``k0 .. k_end - 1`` of the engine's loop for the analytic plant's trials; returns ``(k, how)``.
+
+    Each step is the Python loop's (:func:`nnsmc.sweep.engine.simulate_batch`), in its order:
+    the state (the rows of ``X``), its check (:func:`state_ok`), sin/cos, the law (:func:`law`)
+    every ``control_every`` steps, its finiteness, the metrics row (:func:`confirm`, row
+    ``rows0 + k - k0``), and :func:`rk4_step` with the forces held.  ``how`` is
+    :data:`RANGE_DONE`, :data:`STATE_CHECK` or :data:`BAD_FORCE` (the law's output at step ``k``
+    is in ``unew``, its state updated); steps ``k0 .. k - 1`` are complete.
+    """
+    n = u.shape[0]
+    S, C = np.empty(n), np.empty(n)
+    y, v, th, w = X[0], X[1], X[2], X[3]  # views: rk4_step steps X in place
+    for k in range(k0, k_end):
+        if not state_ok(y, v, th, w, th_lim, rail):
+            return k, STATE_CHECK
+        sincos(th, S, C)
+        t = k * dt
+        if k % control_every == 0:
+            law(kind, LP, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, unew)
+            if not all_finite(unew):
+                return k, BAD_FORCE
+            for j in range(n):
+                u[j] = unew[j]
+        confirm(rows0 + k - k0, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
+                late_start, last_out)
+        rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, pushed, S, C)
     return k_end, RANGE_DONE
 
 

@@ -112,6 +112,33 @@ class BatchAnalyticPlant:
     def step_end(self) -> None:
         pass
 
+    def fast_forward(self, k: int, k_last: int, ctrl, acc, u: Arr, *, th_lim: float, rail: float,
+                     control_every: int) -> tuple[int, int, Arr | None]:
+        """Run whole steps ``k .. k_last - 1`` of the engine's loop in compiled code
+        (:func:`nnsmc.kernels.run_batch`), as the MuJoCo batch does, until a step needs Python.
+
+        Returns ``(k_next, how, u_pending)``: steps ``k .. k_next - 1`` are complete (metrics rows
+        confirmed, ``u`` updated in place); ``u_pending`` is the law's output at ``k_next`` when it
+        was not finite (the law's state has advanced: the loop must use it, not call the law again).
+        """
+        fast = ctrl.fast()
+        n = self.X.shape[1]
+        k_end = k_last
+        if fast is None or n == 0 or k_end <= k:
+            return k, -1, None
+        # the compiled loop indexes these without bounds checks
+        per_trial = (u, acc.prev[0], acc.late_start, self.P[:, 0], *fast[7])
+        if any(len(a) not in (0, n) for a in per_trial if a.ndim):
+            raise RuntimeError(f"batched analytic plant: per-trial arrays out of step with its {n} trials")
+        unew = np.empty(n)
+        kind, LP, scv, pcv, V1, V2, M2, A = fast
+        k1, how = kernels.run_batch(self.P, self.X, *self.scen.flags, k, k_end, control_every, self.dt, th_lim, rail,
+                                    u, unew, kind, LP, scv, pcv, V1, V2, M2, A,
+                                    acc.rows, acc.yd, acc.band, acc.prev, acc.s1, acc.s2, acc.u_max, acc.u_prev2,
+                                    acc.tv, acc.theta_max, acc.late_max, acc.late_start, acc.last_out)
+        acc.rows += k1 - k
+        return k1, how, (unew if how == kernels.BAD_FORCE else None)
+
     def fault(self) -> tuple[Arr, list[str]] | None:
         return None
 

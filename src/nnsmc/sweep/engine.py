@@ -18,12 +18,15 @@ is checked.
 columns; it is what the local and Dask executors call.
 
 Progress within a chunk: the loop yields the step it has reached after every
-step (analytic) or compiled stretch (MuJoCo, at most 256 steps), and the driver
-hands that to a :class:`Ticker`, which calls the caller's ``report(done)``
+compiled stretch of steps (a step where Python runs it), and the driver hands
+that to a :class:`Ticker`, which calls the caller's ``report(done)``
 (``done``: trials' worth of the chunk's first pass) at most every
 :data:`REPORT_EVERY_S` and at every :data:`REPORT_FRACTION` of the chunk.  It
 reads a clock between steps and never touches the arithmetic, so the results
-are the same bits with or without a report.
+are the same bits with or without a report.  A stretch ends where the ticker
+next looks at the clock (the driver sends that step into the loop; a MuJoCo
+stretch also ends every 256 steps, at its warning counts), or runs to the end
+when nobody reports.
 """
 
 from __future__ import annotations
@@ -123,16 +126,18 @@ def simulate_batch(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float,
 
 def _drive(gen, tick: Ticker | None = None) -> list[dict[str, Any]]:
     """Run one closed loop (a generator that yields the step it reached) to its end."""
+    due = None  # the step at which the ticker next looks at the clock: the loop's compiled stretches end there
     with np.errstate(all="ignore"):  # a diverging trial's NaN and inf are handled, not warned about
         while True:
             try:
-                k = next(gen)
+                k = gen.send(due)
             except StopIteration as stop:
                 if tick is not None:
                     tick.end(0)
                 return stop.value
             if tick is not None:
                 tick(0, k)
+                due = tick.due[0]
 
 
 def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, theta_limit: float | None,
@@ -176,14 +181,16 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
     fast_forward = getattr(plant, "fast_forward", None)
     fault = plant.fault()  # MuJoCo may warn while computing the initial state
     k = 0
+    due = None  # sent by the driver: where the next compiled stretch must end for a progress report (None: anywhere)
     # numpy's error state is per thread: the drivers set it around each step (a loop may move between threads)
     while k <= n_steps:
         if fast_forward is not None and fault is None and u_pending is None and 0 < k < n_steps:
-            k1, how, u_pending = fast_forward(k, n_steps, ctrl, acc, u, th_lim=lim, rail=rail_lim,
+            k_last = n_steps if due is None else min(n_steps, max(int(due), k + 1))
+            k1, how, u_pending = fast_forward(k, k_last, ctrl, acc, u, th_lim=lim, rail=rail_lim,
                                               control_every=control_every)
             if k1 > k:
                 k = k1
-                yield k  # another group may take the thread
+                due = yield k  # another group may take the thread
                 if not fault_after_step(k):
                     break
                 if how == RANGE_DONE or how == TIME_STUCK:
@@ -234,7 +241,7 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
             finish(np.arange(len(ids)), False, None, [None] * len(ids))
             break
         plant.step_begin(u, k, trig)
-        yield k
+        due = yield k
         plant.step_end()
         k += 1
         if not fault_after_step(k):
