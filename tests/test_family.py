@@ -254,3 +254,17 @@ def test_a_twin_missing_a_part_is_refused_in_one_line_naming_the_parts(name):
     with pytest.raises(ModelError, match=r"must have bodies '.+' and geoms '.+'") as err:
         S.apply_params(spec, S.params_class())
     assert "\n" not in str(err.value)
+
+
+def test_a_parameter_record_takes_its_fields_from_its_declarations_only():
+    from dataclasses import dataclass, fields
+
+    from nnsmc.systems import crane
+    from nnsmc.systems.base import DeclaredParams
+
+    assert [f.name for f in fields(crane.Params)] == list(crane.PARAMS)
+    assert all(f.default == crane.PARAMS[f.name].default for f in fields(crane.Params))
+    with pytest.raises(TypeError, match="annotate none"):
+        @dataclass(frozen=True)
+        class Twice(DeclaredParams, declared=crane.PARAMS):
+            M: float = 2.0

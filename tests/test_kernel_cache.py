@@ -8,6 +8,7 @@ one file, and check that the kernel of another file computes the new arithmetic.
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -67,3 +68,13 @@ def test_an_unchanged_package_loads_its_cache_and_keeps_its_files(package: Path)
         package / "kernels")
     assert _probe(package) == first
     assert {f.name: f.stat().st_mtime_ns for f in cache.iterdir() if f.suffix in (".nbi", ".nbc")} == files
+
+
+def test_the_package_imports_with_numbas_jit_disabled() -> None:
+    # NUMBA_DISABLE_JIT=1 (coverage, debugging) makes every kernel a plain function: nothing is cached,
+    # and the guard is skipped instead of failing the import
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    code = "import nnsmc.kernels as k; print(k.sign(-2.0), k.clip(3.0, -1.0, 1.0))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["-1.0", "1.0"]

@@ -205,8 +205,8 @@ def test_progress_reports_do_not_change_a_trial(monkeypatch):
     monkeypatch.setattr(engine, "REPORT_EVERY_S", 0.0)  # report at every step
     with_report = engine.run_trials(spec, "nnsmc", trials, report=seen.append)
     assert with_report == engine.run_trials(spec, "nnsmc", trials)
-    # a report per step: step 0 runs in Python (reported at 0), then one-step compiled stretches,
-    # each reported at the step it reached (2, 3, ..., n_steps - 1), and the end
+    # a report per step: step 0 runs in Python (below the ticker's first due step), then one-step
+    # compiled stretches, each reported at the step it reached (2, 3, ..., n_steps - 1), and the end
     assert len(seen) >= spec.n_steps - 1 and seen == sorted(seen) and seen[-1] == 8
 
 

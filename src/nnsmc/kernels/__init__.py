@@ -50,6 +50,7 @@ from .metrics import confirm, confirm_rows
 from .native import mujoco_prepare, native_call2, native_call4, step_all, time_advanced
 from .numeric import JIT, all_finite, clip, maximum, sign, sincos, state_ok
 
-# before any kernel is compiled or loaded (numba reads its cache index only then)
-MODULES = ("analytic", "disturbance", "dynamics", "laws", "loops", "metrics", "native", "numeric")
-cache.drop_stale(Path(sign._cache.cache_path), Path(__file__).resolve().parent, MODULES)
+# before any kernel is compiled or loaded (numba reads its cache index only then); under
+# NUMBA_DISABLE_JIT the kernels are plain functions and nothing is cached
+if getattr(sign, "_cache", None) is not None:
+    cache.drop_stale(Path(sign._cache.cache_path), Path(__file__).resolve().parent)

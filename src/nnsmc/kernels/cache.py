@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
-from typing import Iterable
 
 STAMP = "nnsmc-kernels.sha256"  # the digest the cached files were written under, beside them
 
@@ -32,9 +31,9 @@ def sources_digest(package_dir: Path) -> str:
     return h.hexdigest()
 
 
-def drop_stale(cache_dir: Path, package_dir: Path, modules: Iterable[str]) -> bool:
-    """Delete the cached kernels of ``modules`` (file stems) in ``cache_dir`` unless they were
-    written under the current sources' digest; returns whether it dropped them.
+def drop_stale(cache_dir: Path, package_dir: Path) -> bool:
+    """Delete the cached kernels of every module of ``package_dir`` in ``cache_dir`` unless they
+    were written under the current sources' digest; returns whether it dropped them.
 
     Must run before the first kernel is called: numba reads an index only when it compiles.
     A folder this process cannot write is left alone (numba then keeps its code in memory).
@@ -46,7 +45,7 @@ def drop_stale(cache_dir: Path, package_dir: Path, modules: Iterable[str]) -> bo
             return False
     except OSError:
         pass
-    stems = set(modules)
+    stems = {f.stem for f in package_dir.glob("*.py")}  # numba's files start with their module's name
     try:
         cache_dir.mkdir(parents=True, exist_ok=True)
         for f in cache_dir.iterdir():

@@ -65,7 +65,7 @@ def _values(sc, pc):
 
     A law's per-trial function is inlined into a loop; an array handed to it costs numba's
     reference counting (atomic operations) at every trial where the function branches, a tuple
-    costs nothing: the batched iansmc measured 85 ns a trial with the arrays, 67 with tuples.
+    costs nothing: the batched smc law measured 24 ns a trial with the arrays, 12.5 with tuples, iansmc 88 and 76.
     """
     return (sc[0], sc[1], sc[2], sc[3], sc[4]), (pc[0], pc[1], pc[2], pc[3], pc[4], pc[5])
 

@@ -84,8 +84,9 @@ NO_ANALYTIC = (np.zeros((1, kernels.N_PLANT_COLS)), np.zeros((4, 1)), False, Fal
 class BatchAnalyticPlant:
     """Eq. 14 with RK4 for many trials, each with its own true parameters and scenario.
 
-    The plant protocol of :mod:`nnsmc.sweep.engine`: ``state()``, ``step(u, k)``,
-    ``fault()`` (never: the analytic model has no resets) and ``take(keep)``.
+    The plant protocol of :mod:`nnsmc.sweep.engine`: ``state()``, ``step(u, k)`` (also as
+    ``step_begin`` / ``step_end``), ``fault()`` (never: the analytic model has no resets),
+    ``take(keep)``, and ``fast_forward``, the compiled stretches of the engine's loop.
     The state is one ``(4, N)`` array, stepped in place.
     """
 
@@ -128,7 +129,7 @@ class BatchAnalyticPlant:
             return k, -1, None
         # the compiled loop indexes these without bounds checks
         per_trial = (u, acc.prev[0], acc.late_start, self.P[:, 0], *fast[7])
-        if any(len(a) not in (0, n) for a in per_trial if a.ndim):
+        if any(len(a) not in (0, n) for a in per_trial if a.ndim) or len(u) != n or len(acc.late_start) != n:
             raise RuntimeError(f"batched analytic plant: per-trial arrays out of step with its {n} trials")
         unew = np.empty(n)
         kind, LP, scv, pcv, V1, V2, M2, A = fast

@@ -24,9 +24,9 @@ that to a :class:`Ticker`, which calls the caller's ``report(done)``
 :data:`REPORT_EVERY_S` and at every :data:`REPORT_FRACTION` of the chunk.  It
 reads a clock between steps and never touches the arithmetic, so the results
 are the same bits with or without a report.  A stretch ends where the ticker
-next looks at the clock (the driver sends that step into the loop; a MuJoCo
-stretch also ends every 256 steps, at its warning counts), or runs to the end
-when nobody reports.
+next looks at the clock (the driver sends that step into the loop, in a chunk
+driven by one thread; a MuJoCo stretch also ends every 256 steps, at its
+warning counts), or runs to the end when nobody reports.
 """
 
 from __future__ import annotations
@@ -176,8 +176,8 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
             compact(~mask)
         return bool(len(ids))
 
-    # the MuJoCo plant runs whole steps of this loop in compiled code (kernels.run_steps)
-    # until the loop needs Python; what it does per step is exactly the body below
+    # the batched plants run whole steps of this loop in compiled code (kernels.run_steps, run_batch)
+    # until the loop needs Python; what they do per step is exactly the body below
     fast_forward = getattr(plant, "fast_forward", None)
     fault = plant.fault()  # MuJoCo may warn while computing the initial state
     k = 0
@@ -188,6 +188,8 @@ def _closed_loop(plant: Any, ctrl: Any, n_steps: int, *, dt: float, yd: float, t
             k_last = n_steps if due is None else min(n_steps, max(int(due), k + 1))
             k1, how, u_pending = fast_forward(k, k_last, ctrl, acc, u, th_lim=lim, rail=rail_lim,
                                               control_every=control_every)
+            if how < 0:  # no compiled law (after step 0 it stays so) or no trial: Python steps to the end
+                fast_forward = None
             if k1 > k:
                 k = k1
                 due = yield k  # another group may take the thread

@@ -39,6 +39,8 @@ class DeclaredParams:
         super().__init_subclass__(**kwargs)
         if declared is None:
             return  # a subclass of a system's record (the pendubot's of the two-link one) keeps its fields
+        if cls.__dict__.get("__annotations__"):
+            raise TypeError(f"{cls.__name__}: its fields are its declarations; annotate none in the class body")
         cls._DECLARED, cls._SCALED = declared, tuple(scaled)
         cls.__annotations__ = {name: "float" for name in declared}
         for name, decl in declared.items():
