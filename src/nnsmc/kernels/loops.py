@@ -29,6 +29,23 @@ WARNED = 4  # MuJoCo counted a warning in step k - 1 (run_one: nnsmc run's plant
 
 
 @njit(**JIT)
+def _control_and_confirm(k, t, control_every, kind, LP, sc, pc, V1, V2, M2, A, y, v, th, w, S, C, u, unew,
+                         row, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out):
+    """A batch's step between its state check and its plant step, the same for either plant: sin/cos
+    of ``th`` into ``S``, ``C``, the law every ``control_every`` steps (into ``u``), the metrics row
+    ``row``.  False when the law's force is not finite (it is in ``unew``, the law's state updated)."""
+    sincos(th, S, C)
+    if k % control_every == 0:
+        law(kind, LP, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, unew)
+        if not all_finite(unew):
+            return False
+        for j in range(u.shape[0]):
+            u[j] = unew[j]
+    confirm(row, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max, late_start, last_out)
+    return True
+
+
+@njit(**JIT)
 def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, qa, qp, time, ctrl, when, timed, spec_in, spec_out, last_time,
               bad, k0, k_end, control_every, dt, th_lim, rail, u, unew,
               kind, P, sc, pc, V1, V2, M2, A,
@@ -37,8 +54,8 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, qa, qp, time, ctrl, w
 
     Each step is the Python loop's, in its order: read the state (the actuated joint at
     column ``qa`` of ``qpos`` and ``qvel``, the passive one at ``qp``), check it
-    (:func:`state_ok`), sin/cos, the law every ``control_every`` steps, its
-    finiteness, the metrics row (:func:`confirm`, row ``rows0 + k - k0``), the
+    (:func:`state_ok`), then :func:`_control_and_confirm` (sin/cos, the law every
+    ``control_every`` steps, its finiteness, the metrics row ``rows0 + k - k0``), the
     force and time (:func:`mujoco_prepare`), :func:`step_all` and MuJoCo's time
     check.  ``how`` is one of :data:`RANGE_DONE`, :data:`STATE_CHECK`,
     :data:`BAD_FORCE`, :data:`TIME_STUCK`; steps ``k0 .. k - 1`` are complete.
@@ -53,15 +70,10 @@ def run_steps(fns, mp, dp, ids, every, st, cq, qpos, qvel, qa, qp, time, ctrl, w
             v[j], w[j] = qvel[r, qa], qvel[r, qp]
         if not state_ok(y, v, th, w, th_lim, rail):
             return k, STATE_CHECK
-        sincos(th, S, C)
-        if k % control_every == 0:
-            law(kind, P, sc, pc, V1, V2, M2, A, k * dt, y, v, th, w, S, C, unew)
-            if not all_finite(unew):
-                return k, BAD_FORCE
-            for j in range(n):
-                u[j] = unew[j]
-        confirm(rows0 + k - k0, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
-                late_start, last_out)
+        if not _control_and_confirm(k, k * dt, control_every, kind, P, sc, pc, V1, V2, M2, A, y, v, th, w, S, C,
+                                    u, unew, rows0 + k - k0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max,
+                                    late_max, late_start, last_out):
+            return k, BAD_FORCE
         mujoco_prepare(ids, every, ctrl, when, u, k * dt, timed)
         step_all(fns, mp, dp, ids, every, n, cq, st, spec_in, spec_out)
         if not time_advanced(ids, every, time, last_time, bad):
@@ -76,9 +88,8 @@ def run_batch(P, X, active, use_fu1, use_d2, use_fu2, pushed, k0, k_end, control
     """Steps ``k0 .. k_end - 1`` of the engine's loop for the analytic plant's trials; returns ``(k, how)``.
 
     Each step is the Python loop's (:func:`nnsmc.sweep.engine.simulate_batch`), in its order:
-    the state (the rows of ``X``), its check (:func:`state_ok`), sin/cos, the law (:func:`law`)
-    every ``control_every`` steps, its finiteness, the metrics row (:func:`confirm`, row
-    ``rows0 + k - k0``), and :func:`rk4_step` with the forces held.  ``how`` is
+    the state (the rows of ``X``), its check (:func:`state_ok`), :func:`_control_and_confirm`
+    (the same as :func:`run_steps`'), and :func:`rk4_step` with the forces held.  ``how`` is
     :data:`RANGE_DONE`, :data:`STATE_CHECK` or :data:`BAD_FORCE` (the law's output at step ``k``
     is in ``unew``, its state updated); steps ``k0 .. k - 1`` are complete.
     """
@@ -88,16 +99,11 @@ def run_batch(P, X, active, use_fu1, use_d2, use_fu2, pushed, k0, k_end, control
     for k in range(k0, k_end):
         if not state_ok(y, v, th, w, th_lim, rail):
             return k, STATE_CHECK
-        sincos(th, S, C)
         t = k * dt
-        if k % control_every == 0:
-            law(kind, LP, sc, pc, V1, V2, M2, A, t, y, v, th, w, S, C, unew)
-            if not all_finite(unew):
-                return k, BAD_FORCE
-            for j in range(n):
-                u[j] = unew[j]
-        confirm(rows0 + k - k0, y, th, u, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max, late_max,
-                late_start, last_out)
+        if not _control_and_confirm(k, t, control_every, kind, LP, sc, pc, V1, V2, M2, A, y, v, th, w, S, C,
+                                    u, unew, rows0 + k - k0, yd, band, prev, s1, s2, u_max, u_prev2, tv, theta_max,
+                                    late_max, late_start, last_out):
+            return k, BAD_FORCE
         rk4_step(P, X, u, t, dt, active, use_fu1, use_d2, use_fu2, pushed, S, C)
     return k_end, RANGE_DONE
 
