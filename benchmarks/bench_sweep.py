@@ -213,6 +213,41 @@ def memory(plant: str, controller: str, n: int, duration: float) -> dict[str, fl
         return {"parent": float(s), "worker": float(c), "seconds": float(el)}
 
 
+def draw_seconds(controller: str) -> float:
+    """Seconds to draw and build one analytic trial of the workload (``SweepSpec.trial``: its
+    random parameters, true plant, scenario and start), the median over 3 passes of 2048 trials."""
+    spec = analytic_spec(controller)
+    spec.trial(0)
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for i in range(2048):
+            spec.trial(i)
+        times.append((time.perf_counter() - t0) / 2048)
+    return float(np.median(times))
+
+
+WORKER_CODE = """
+import sys
+from nnsmc.sweep.engine import run_chunk
+from nnsmc.sweep.spec import load_spec
+from nnsmc.sweep.robustness import spec_path
+run_chunk(load_spec(spec_path(), controllers=[sys.argv[1]], n=1, sets=["duration=0.001"]), sys.argv[1], 0)
+"""
+
+
+def worker_start_seconds(controller: str) -> float:
+    """Wall seconds of a fresh process that imports the engine, builds a spec and runs one step of one
+    trial: what a sweep's worker pays before its first chunk (median of 3)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", WORKER_CODE, controller], check=True, env=env, timeout=600)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5)
@@ -247,6 +282,9 @@ def main() -> int:
             print(f"round {r + 1} {c}: ceiling {ceil:.4g} (same physics {ceil_d:.4g}), mujoco sweep {mj:.4g} "
                   f"({mj / ceil:.3f}x; {mj / ceil_d:.3f}x the same physics), "
                   f"analytic sweep {a:.4g} ({a / ceil_a:.1f}x) trial-steps/s", flush=True)
+    draw = draw_seconds("iansmc")
+    start = worker_start_seconds("iansmc")
+    print(f"fixed costs: a trial's draw {draw * 1e3:.3f} ms, a worker's start {start:.2f} s", flush=True)
     mem = {"analytic": memory("analytic", "nnsmc", 10_000, 5.0), "mujoco": memory("mujoco", "smc-sat", 10_000, 0.2)}
     print(f"memory: {mem}", flush=True)
     load1 = os.getloadavg()[0]
@@ -254,6 +292,9 @@ def main() -> int:
     def med(v):
         return float(np.median(v))
 
+    steps_per_trial = analytic_spec("iansmc").n_steps
+    per_worker = med(rows["iansmc"]["analytic"]) / 2  # trial-steps/s of one of the 2 workers
+    draw_share = 100.0 * draw / (draw + steps_per_trial / per_worker)
     lines = [START, "## Monte Carlo sweeps (`benchmarks/bench_sweep.py`)", "",
              f"{time.strftime('%Y-%m-%d')}, {cpu_name()}, {os.cpu_count()} cores, 1-minute load average "
              f"{load0:.2f} before and {load1:.2f} after; mujoco {mujoco.__version__}, numpy {np.__version__}, "
@@ -315,8 +356,9 @@ def main() -> int:
               "terms at each stage, and the time term's sine at t, t + dt/2 (the two middle stages share it) and "
               "t + dt; iansmc adds one exp per RBF node (5); nnsmc's bound is its network, 27 Gaussian nodes, i.e. "
               "27 exp and three 27-term dot products per trial and step, more than the whole RK4 step.  Beyond the "
-              "steps, an analytic trial costs ~0.2 ms to draw and build (numpy's SeedSequence and PCG64 for each "
-              "of its 5 random parameters: ~7 % of a 10 s iansmc trial) and each worker ~1 s to start (numba's "
+              f"steps (measured in this run, iansmc): an analytic trial costs {draw * 1e3:.2f} ms to draw and build "
+              f"(numpy's SeedSequence and PCG64 for each of its 5 random parameters: {draw_share:.0f} % of a 10 s "
+              f"trial's time in a worker) and each worker {start:.2f} s to start (an interpreter, nnsmc, numba, whose "
               "first compiled call imports scipy.linalg).  docs/sweeps.md §9 says what bounds the MuJoCo ratio.", END]
     section = "\n".join(lines)
     print(section)

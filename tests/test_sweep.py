@@ -744,3 +744,21 @@ def test_killed_three_times_with_a_foreign_and_a_corrupt_part_resumes_to_the_who
     assert any(parts[1].name in line and "unreadable" in line for line in dropped), rerun.stderr
     assert run_cli("sweep", "--spec", spec, "--workers", "1", "--no-progress", "--out", tmp_path / "whole")[0] == 0
     assert table(out).equals(table(tmp_path / "whole"))
+
+
+def test_a_compiled_stretch_refuses_arrays_out_of_step_with_its_trials():
+    # the compiled loops read the per-trial arrays without bounds checks: a force array of the
+    # wrong length is refused in Python (plants.analytic.stretch_law, used by both batched plants)
+    from nnsmc.metrics import Accumulators
+    from nnsmc.sweep.engine import make_batch_plant
+
+    spec = load_spec(None, controllers=["smc-sat"], n=3, seed=3, sets=["duration=0.1"])
+    trials = [spec.trial(i) for i in range(3)]
+    plant = make_batch_plant(spec, trials)
+    ctrl = make_batch_controller(spec.configs["smc-sat"], 3)
+    acc = Accumulators(np.full(3, 50), 0.0)
+    y, v, th, w = plant.state()
+    u = ctrl(0.0, y, v, th, w)
+    assert plant.fast_forward(1, 5, ctrl, acc, u, th_lim=1.0, rail=10.0, control_every=1)[0] == 5
+    with pytest.raises(RuntimeError, match="out of step with its 3 trials"):
+        plant.fast_forward(5, 9, ctrl, acc, u[:2], th_lim=1.0, rail=10.0, control_every=1)

@@ -81,6 +81,23 @@ NO_MUJOCO = (np.zeros(3, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(
 NO_ANALYTIC = (np.zeros((1, kernels.N_PLANT_COLS)), np.zeros((4, 1)), False, False, False, False, False)
 
 
+def stretch_law(ctrl, acc, u: Arr, n: int, plant: str, *per_trial: Arr) -> tuple | None:
+    """The compiled law's arguments (``ctrl.fast()``) for a compiled stretch of ``n`` trials, or
+    ``None`` when there is none to run (no compiled law, no trial).
+
+    The compiled loops index the per-trial arrays without bounds checks: an array of the force
+    ``u``, of the accumulators ``acc``, of the law's state or of the plant's (``per_trial``) that is
+    out of step with the trials is refused here instead of read past its end.
+    """
+    fast = ctrl.fast()
+    if fast is None or n == 0:
+        return None
+    arrays = (u, acc.prev[0], acc.late_start, *per_trial)
+    if len(u) != n or len(acc.late_start) != n or any(len(a) not in (0, n) for a in (*arrays, *fast[7]) if a.ndim):
+        raise RuntimeError(f"batched {plant} plant: per-trial arrays out of step with its {n} trials")
+    return fast
+
+
 class BatchAnalyticPlant:
     """Eq. 14 with RK4 for many trials, each with its own true parameters and scenario.
 
@@ -122,18 +139,12 @@ class BatchAnalyticPlant:
         confirmed, ``u`` updated in place); ``u_pending`` is the law's output at ``k_next`` when it
         was not finite (the law's state has advanced: the loop must use it, not call the law again).
         """
-        fast = ctrl.fast()
-        n = self.X.shape[1]
-        k_end = k_last
-        if fast is None or n == 0 or k_end <= k:
+        fast = stretch_law(ctrl, acc, u, self.X.shape[1], "analytic", self.P[:, 0])
+        if fast is None or k_last <= k:
             return k, -1, None
-        # the compiled loop indexes these without bounds checks
-        per_trial = (u, acc.prev[0], acc.late_start, self.P[:, 0], *fast[7])
-        if any(len(a) not in (0, n) for a in per_trial if a.ndim) or len(u) != n or len(acc.late_start) != n:
-            raise RuntimeError(f"batched analytic plant: per-trial arrays out of step with its {n} trials")
-        unew = np.empty(n)
+        unew = np.empty(len(u))
         kind, LP, scv, pcv, V1, V2, M2, A = fast
-        k1, how = kernels.run_batch(self.P, self.X, *self.scen.flags, k, k_end, control_every, self.dt, th_lim, rail,
+        k1, how = kernels.run_batch(self.P, self.X, *self.scen.flags, k, k_last, control_every, self.dt, th_lim, rail,
                                     u, unew, kind, LP, scv, pcv, V1, V2, M2, A,
                                     acc.rows, acc.yd, acc.band, acc.prev, acc.s1, acc.s2, acc.u_max, acc.u_prev2,
                                     acc.tv, acc.theta_max, acc.late_max, acc.late_start, acc.last_out)

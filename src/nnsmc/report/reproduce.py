@@ -26,7 +26,7 @@ from . import markdown as md
 from .html import write_html
 from .sensitivity import N_DESIGNS, finish_family, sensitivity_text, start_family
 from .runs import (ALL_CONTROLLERS, FAIR_TUNED, FAULTS, MODEL_TARGET, RunSpec, collect, execute, execute_record,
-                   in_order, run_jobs, run_matrix, shared_pool, spread_specs, start_jobs)
+                   run_jobs, run_matrix, shared_pool, spread_specs, start_jobs)
 
 FIGURE_PLANT = "mujoco"  # figures show the MuJoCo runs; the analytic ones are compared in a table
 
@@ -39,8 +39,7 @@ def _worker(args: tuple[RunSpec, str, float, int]) -> dict[str, Any]:
 def run_all(specs: list[RunSpec], out: Path, duration: float, workers: int, progress: bool = True,
             seed: int = 0) -> list[dict]:
     """Run every spec, in parallel processes (each owns its MuJoCo callbacks)."""
-    return in_order(run_jobs(_worker, [(s, str(out), duration, seed) for s in specs], workers, progress, "reproduce"),
-                    specs)
+    return run_jobs(_worker, [(s, str(out), duration, seed) for s in specs], workers, progress, "reproduce")
 
 
 def _pick(records: list[dict], **where: Any) -> list[dict]:
@@ -428,7 +427,7 @@ def _reproduce(out: Path, t0: float, workers: int, duration: float, progress: bo
                     partial(family_mod.family_section, systems_=family,
                             runs=family_mod.start_runs(systems_=family, workers=workers))]
     figs = make_figures(records, out, yd)
-    spread = in_order(collect(spread_results, len(spread_runs), progress, "spread"), spread_runs)
+    spread = collect(spread_results, len(spread_runs), progress, "spread")
     claims = claims_mod.judge(records, spread)
     if sensitivity:
         sens = finish_family(designs, collect(family_results, n_family, progress, "sensitivity"),

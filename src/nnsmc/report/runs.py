@@ -114,7 +114,7 @@ _shared: Any = None  # the reproduction's worker processes (:func:`shared_pool`)
 
 @contextlib.contextmanager
 def shared_pool(workers: int) -> Iterator[Any]:
-    """Within the block, every :func:`start_jobs` (so :func:`run_jobs`) and :func:`pool_map_async` with
+    """Within the block, every :func:`start_jobs` (so :func:`run_jobs` and :func:`pool_map_async`) with
     more than one worker runs in one set of ``workers`` spawned processes.
 
     A worker costs about 1 s of CPU to start (an interpreter, nnsmc, numba's cached kernels,
@@ -135,18 +135,19 @@ def shared_pool(workers: int) -> Iterator[Any]:
 
 
 def start_jobs(worker: Callable[[Any], Any], jobs: list, workers: int, chunksize: int = 1) -> Iterator[Any]:
-    """``worker(job)`` of every job: started now in the shared pool (:func:`shared_pool`), else in
-    ``workers`` spawned processes (each owns its MuJoCo callbacks) or in this one once iterated;
-    the results in the order they finish."""
+    """``worker(job)`` of every job: started now in the shared pool (:func:`shared_pool`), else, once
+    iterated, in ``min(workers, len(jobs))`` spawned processes (each owns its MuJoCo callbacks) or in
+    this one (one worker, or one job).  The results come in the order of ``jobs``, whatever order the
+    workers finish in, so every sum and bootstrap over them is the same whatever the scheduling."""
     if workers > 1 and _shared is not None:
-        return _shared.imap_unordered(worker, jobs, chunksize=chunksize)
+        return _shared.imap(worker, jobs, chunksize=chunksize)
 
     def own() -> Iterator[Any]:
-        if workers <= 1:
+        if workers <= 1 or len(jobs) <= 1:
             yield from map(worker, jobs)
             return
-        with mp.get_context("spawn").Pool(workers) as pool:
-            yield from pool.imap_unordered(worker, jobs, chunksize=chunksize)
+        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            yield from pool.imap(worker, jobs, chunksize=chunksize)
 
     return own()
 
@@ -163,33 +164,17 @@ def collect(results: Iterator[Any], total: int, progress: bool, desc: str) -> li
     return records
 
 
-def in_order(records: list[dict], specs: list[RunSpec]) -> list[dict]:
-    """``records`` (in the order their workers finished) in the order of ``specs``, by ``run_id``:
-    every sum and bootstrap over them is then the same whatever the scheduling."""
-    order = {s.run_id: i for i, s in enumerate(specs)}
-    return sorted(records, key=lambda r: order[r["run_id"]])
-
-
 def run_jobs(worker: Callable[[Any], dict], jobs: list, workers: int, progress: bool, desc: str,
              chunksize: int = 1) -> list[dict]:
-    """``worker(job)`` of every job (:func:`start_jobs`), with a progress bar; the results in the order they finish."""
+    """``worker(job)`` of every job (:func:`start_jobs`), with a progress bar; the results in the order of ``jobs``."""
     return collect(start_jobs(worker, jobs, workers, chunksize), len(jobs), progress, desc)
 
 
 def pool_map_async(worker: Callable[[Any], Any], jobs: list, workers: int) -> Callable[[], list[Any]]:
-    """``worker(job)`` of every job, the results in the order of ``jobs``: started now in the shared
-    pool (:func:`shared_pool`), else when they are asked for (in ``workers`` spawned processes, or in
-    this one); returns the function that waits for the results."""
-    if workers > 1 and _shared is not None and jobs:
-        return _shared.map_async(worker, jobs, chunksize=1).get
-
-    def here() -> list[Any]:
-        if workers <= 1 or len(jobs) <= 1:
-            return [worker(job) for job in jobs]
-        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            return pool.map(worker, jobs, chunksize=1)
-
-    return here
+    """:func:`start_jobs` of every job, returned as the function that waits for their results (in the
+    order of ``jobs``): a section's runs start now in the shared pool and are collected later."""
+    results = start_jobs(worker, jobs, workers)
+    return lambda: list(results)
 
 
 def true_equivalent_control(cfg, data: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:

@@ -31,7 +31,7 @@ import numpy as np
 from ..config import resolve
 from ..surface import Surface, admissibility
 from . import claims as claims_mod
-from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, collect, execute_record, in_order, start_jobs
+from .runs import MASS_SCALES, PAPER_CONTROLLERS, SCENARIOS, RunSpec, execute_record, start_jobs
 
 N_DESIGNS = 32  # chosen: issue 13's floor, a power of two for the Sobol sequence
 SEED = 0  # chosen: the Sobol scrambling seed
@@ -192,16 +192,10 @@ def analyse(verdicts: list[list[str]], designs: list[Design], reference: list[st
     return out
 
 
-def run_family(reference: list[str], n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
-               seed: int = 0, progress: bool = True, spread: list[dict] | None = None) -> dict[str, Any]:
-    """Draw the family, run every design's cases and judge them: ``{"designs", "verdicts", "claims"}``."""
-    designs, total, results = start_family(n, workers, duration, seed)
-    return finish_family(designs, collect(results, total, progress, "sensitivity"), reference, spread)
-
-
 def start_family(n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
                  seed: int = 0) -> tuple[list[Design], int, Iterator[dict]]:
-    """Draw the family and start its runs (:func:`.runs.start_jobs`): the designs, the number of runs, their records."""
+    """Draw the family and start its runs (:func:`.runs.start_jobs`: in the shared pool, else once the
+    records are iterated): the designs, the number of runs, their records (in the designs' order)."""
     designs = family(n)
     jobs = [(s, duration, seed) for d in designs for s in design_specs(d)]
     return designs, len(jobs), start_jobs(execute_record, jobs, workers, chunksize=4)
@@ -210,7 +204,6 @@ def start_family(n: int = N_DESIGNS, workers: int = 1, duration: float = 20.0,
 def finish_family(designs: list[Design], records: list[dict], reference: list[str],
                   spread: list[dict] | None = None) -> dict[str, Any]:
     """Judge the runs of :func:`start_family`: ``{"designs", "verdicts", "claims", ...}``."""
-    records = in_order(records, [s for d in designs for s in design_specs(d)])
     by_design: dict[str, list[dict]] = {}
     for r in records:
         by_design.setdefault(r["variant"].split("-")[0], []).append(r)  # "sens0012" of "sens0012-printed-switching"

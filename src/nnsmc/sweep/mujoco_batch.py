@@ -32,6 +32,7 @@ from ..scenarios import Scenario
 from ..plants.mujoco_disturbance import N_USERDATA, ensure_installed
 from ..plants.mujoco_disturbance import userdata as disturbance_userdata
 from ..kernels import BAD_FORCE, TIME_STUCK, mujoco_prepare, run_steps, step_all, time_advanced
+from ..plants.analytic import stretch_law
 from ..plants.mujoco_native import mujoco_functions, mujoco_library, warning_counts
 
 Arr = np.ndarray
@@ -248,15 +249,11 @@ class BatchMujocoPlant:
         (``how`` is :data:`~nnsmc.kernels.BAD_FORCE`; the law's state has
         advanced, so the loop must use it rather than call the law again).
         """
-        fast = ctrl.fast()
         n = len(self.ids)
+        fast = stretch_law(ctrl, acc, u, n, "MuJoCo")  # its arrays are read without the GIL, too
         k_end = min(k_last, k + 256 - self._steps % 256)
-        if fast is None or n == 0 or k_end <= k:
+        if fast is None or k_end <= k:
             return k, -1, None
-        # the compiled loop indexes these without bounds checks (and without the GIL)
-        per_trial = (u, acc.prev[0], acc.late_start, *fast[7])
-        if any(len(a) not in (0, n) for a in per_trial if a.ndim) or len(u) != n or len(acc.late_start) != n:
-            raise RuntimeError(f"batched MuJoCo plant: per-trial arrays out of step with its {n} trials")
         unew = np.empty(n)
         bad = self._bad[:n]
         kind, P, scv, pcv, V1, V2, M2, A = fast
