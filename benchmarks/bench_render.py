@@ -19,8 +19,8 @@ the whole 10 s run at 30 fps (300 frames, H.264), with 2 worker processes
 the calling process), alternated, the median of ``--video-reps`` each; it
 includes starting the workers, rendering and encoding.  Last, what ``nnsmc reproduce``'s
 videos cost: the frame loop without shadows (its videos draw none), and an 8 s three-panel
-comparison written in one shared render pool (2 workers) at ``report_settings`` (400x300 a
-panel, 20 fps, no shadows) and at ``nnsmc render``'s defaults (640x480, 30 fps, shadows).
+comparison written in one shared render pool (2 workers) at ``report_settings`` and at
+``nnsmc render``'s defaults (the table prints both settings).
 
     python benchmarks/bench_render.py              # print the table
     python benchmarks/bench_render.py --write      # and update BENCHMARKS.md
@@ -91,12 +91,17 @@ def measure(run_dir: Path, rounds: int, frames: int, backend: str, video_reps: i
     model = build_model(CartPoleParams(**job.panels[0].params), rec.dt, rec.yd)
     model.vis.quality.offsamples = job.samples  # the scene nnsmc draws
     data = mujoco.MjData(model)
-    bare_fps, ours_fps, ratios = [], [], []
-    with video.FrameRenderer(job) as fr, mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
+    # the same frame loop without shadows (reproduce's videos, render --no-shadows), in the same rounds
+    flat_job = video.make_job([rec], video.VideoSettings(width=WIDTH, height=HEIGHT, fps=FPS, camera="track",
+                                                         shadows=False))
+    bare_fps, ours_fps, flat_fps, ratios = [], [], [], []
+    with video.FrameRenderer(job) as fr, video.FrameRenderer(flat_job) as flat, \
+            mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0  # the scene nnsmc draws
         warm = list(range(min(5, len(states))))
         bare_loop(renderer, model, data, states[warm], mujoco)
         nnsmc_loop(fr, warm)
+        nnsmc_loop(flat, warm)
         for r in range(rounds):
             lo = (r * frames) % max(1, len(states) - frames)
             idx = list(range(lo, lo + frames))
@@ -109,6 +114,7 @@ def measure(run_dir: Path, rounds: int, frames: int, backend: str, video_reps: i
             bare_fps.append(b)
             ours_fps.append(o)
             ratios.append(b / o - 1.0)
+            flat_fps.append(nnsmc_loop(flat, idx))
     walls: dict[int, list[float]] = {2: [], 1: []}
     n_frames = 0
     for _ in range(video_reps):  # alternated, like the frame loops
@@ -119,18 +125,6 @@ def measure(run_dir: Path, rounds: int, frames: int, backend: str, video_reps: i
                 walls[workers].append(time.perf_counter() - t0)
                 n_frames = info["frames"]
     walls = {w: (statistics.median(x), min(x), max(x), n_frames) for w, x in walls.items()}
-    # the frame loop with and without shadows, interleaved (the report's videos draw none)
-    flat_job = video.make_job([rec], video.VideoSettings(width=WIDTH, height=HEIGHT, fps=FPS, camera="track",
-                                                         shadows=False))
-    lit_fps, flat_fps = [], []
-    with video.FrameRenderer(job) as lit, video.FrameRenderer(flat_job) as flat:
-        nnsmc_loop(lit, warm)
-        nnsmc_loop(flat, warm)
-        for r in range(rounds):
-            lo = (r * frames) % max(1, len(states) - frames)
-            idx = list(range(lo, lo + frames))
-            lit_fps.append(nnsmc_loop(lit, idx))
-            flat_fps.append(nnsmc_loop(flat, idx))
     # an 8 s three-panel comparison, as reproduce writes it and at nnsmc render's defaults
     compare: dict[str, list[float]] = {"report": [], "render": []}
     with video.shared_render_pool(2), tempfile.TemporaryDirectory() as tmp:
@@ -144,7 +138,13 @@ def measure(run_dir: Path, rounds: int, frames: int, backend: str, video_reps: i
                                   backend=backend)
                 compare[name].append(time.perf_counter() - t0)
     return {"bare": bare_fps, "ours": ours_fps, "overhead": ratios, "walls": walls, "samples": job.samples,
-            "video_reps": video_reps, "lit": lit_fps, "flat": flat_fps, "compare": compare}
+            "video_reps": video_reps, "flat": flat_fps, "compare": compare}
+
+
+def _shown(settings) -> str:
+    """A video's settings as the table names them: size a panel, rate, shadows."""
+    return (f"{settings.width}x{settings.height} a panel, {settings.fps:g} fps, "
+            f"{'shadows' if settings.shadows else 'no shadows'}")
 
 
 def section(res: dict, backend: str, rounds: int, frames: int, load: tuple[float, float, float],
@@ -158,6 +158,7 @@ def section(res: dict, backend: str, rounds: int, frames: int, load: tuple[float
 
     from nnsmc.report import video
 
+    rep, dflt = video.report_settings(3), video.VideoSettings()
     lines = [
         START,
         "## Rendering (`benchmarks/bench_render.py`)",
@@ -179,12 +180,12 @@ def section(res: dict, backend: str, rounds: int, frames: int, load: tuple[float
         f"(min {min2:.2f}, max {max2:.2f}) | {wall2:.2f} s | <= {GOAL_WALL:g} s | {'yes' if wall2 <= GOAL_WALL else 'NO'} |",
         f"| the same with 1 worker (rendering in the calling process), for information "
         f"(min {min1:.2f}, max {max1:.2f}) | {wall1:.2f} s | | |",
-        f"| nnsmc frame loop with shadows, frames/s, median | {med(res['lit']):.1f} | | |",
-        f"| the same without shadows (`shadows=False`: reproduce's videos, `render --no-shadows`), frames/s, median "
-        f"| {med(res['flat']):.1f} ({med(res['flat']) / med(res['lit']):.2f}x) | | |",
-        f"| 8 s three-panel comparison in a shared render pool (2 workers), `report_settings` (400x300 a panel, "
-        f"{video.REPORT_FPS:g} fps, no shadows), wall, median of {reps} | {med(res['compare']['report']):.2f} s | | |",
-        f"| the same at `nnsmc render`'s defaults (640x480 a panel, 30 fps, shadows), wall, median of {reps} "
+        f"| the nnsmc frame loop without shadows (`shadows=False`: reproduce's videos, `render --no-shadows`), "
+        f"frames/s, median, in the same rounds | {med(res['flat']):.1f} ({med(res['flat']) / med(res['ours']):.2f}x "
+        f"the loop with shadows) | | |",
+        f"| 8 s three-panel comparison in a shared render pool (2 workers), `report_settings` ({_shown(rep)}), "
+        f"wall, median of {reps} | {med(res['compare']['report']):.2f} s | | |",
+        f"| the same at `nnsmc render`'s defaults ({_shown(dflt)}), wall, median of {reps} "
         f"| {med(res['compare']['render']):.2f} s | | |",
         "",
         "Rendering is Mesa's software rasteriser (llvmpipe) on the CPU; the frame loop's own work "

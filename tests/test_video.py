@@ -350,3 +350,19 @@ def test_run_with_video(tmp_path, run_cli):
     assert status == 0, err
     assert (tmp_path / "run.mp4").stat().st_size > 1000
     assert "15 frames" in stdout
+
+
+@pytest.mark.parametrize("plant, controller", [("analytic", "iansmc"), ("mujoco", "smc-sat")])
+def test_a_record_from_the_rows_in_memory_is_the_record_read_from_the_file(tmp_path, plant, controller):
+    # reproduce draws its videos from the rows it holds (RunRecord.from_dir(trajectory=...)); that is
+    # only the same video if trajectory.csv reads back to those very bits
+    from nnsmc import outputs, resolve
+    from nnsmc.runner import run
+
+    result = run(resolve(plant=plant, controller=controller, scenario="unmatched", run_values={"duration": 0.7}))
+    outputs.write_run(tmp_path, result)
+    held = video.RunRecord.from_dir(tmp_path, trajectory=(result.columns, result.data))
+    read = video.RunRecord.from_dir(tmp_path)
+    assert held.columns == read.columns
+    assert held.data.dtype == read.data.dtype and np.array_equal(held.data, read.data)
+    assert held.config == read.config and held.metrics == read.metrics

@@ -167,13 +167,14 @@ def _videos(out: Path, kept: dict[str, dict[str, Any]], enabled: bool, workers: 
     try:
         (out / "videos").mkdir(exist_ok=True)
         (out / "figures").mkdir(exist_ok=True)
-        settings = report_settings(len(VIDEO_CONTROLLERS), end=VIDEO_END, workers=workers)
         tiles = []
         for name, results in kept.items():
-            records = [RunRecord.from_result(results[c]) for c in VIDEO_CONTROLLERS if c in results]
-            job = make_job(records, settings, titles=[f"{name}: {c}" for c in VIDEO_CONTROLLERS if c in results])
+            shown = [c for c in VIDEO_CONTROLLERS if c in results]
+            settings = report_settings(len(shown), end=VIDEO_END, workers=workers)  # a panel per run shown
+            job = make_job([RunRecord.from_result(results[c]) for c in shown], settings,
+                           titles=[f"{name}: {c}" for c in shown])
             write_video(job, out / "videos" / f"family_{name}.mp4", workers=workers, backend=settings.gl)
-            files.append((f"videos/family_{name}.mp4", f"{name}: {' and '.join(VIDEO_CONTROLLERS)} side by side "
+            files.append((f"videos/family_{name}.mp4", f"{name}: {' and '.join(shown)} side by side "
                           f"(MuJoCo, no disturbance, first {VIDEO_END:g} s)"))
             if STRIP_CONTROLLER in results:
                 tile = out / "figures" / f"family_{name}_tile.png"

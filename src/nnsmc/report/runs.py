@@ -118,7 +118,8 @@ def shared_pool(workers: int) -> Iterator[Any]:
     more than one worker runs in one set of ``workers`` spawned processes.
 
     A worker costs about 1 s of CPU to start (an interpreter, nnsmc, numba's cached kernels,
-    mujoco); ``nnsmc reproduce`` would otherwise start two for each of its seven stages.
+    mujoco); ``nnsmc reproduce`` would otherwise start two for each of its seven stages (its Monte
+    Carlo section is a sweep, whose executor starts its own).
     Each run installs its own MuJoCo callbacks, so a worker runs any job after any other.
     """
     global _shared
