@@ -1,13 +1,14 @@
 """An independent Python reference for the tests: classical RK4 of eq. 14, stage by stage.
 
 nnsmc steps its plants with the compiled :func:`nnsmc.kernels.rk4_step`; this is the
-textbook form written again on Python floats (with :func:`nnsmc.model.derivative`), so
+textbook form written again on Python floats (with :func:`nnsmc.systems.derivative`), so
 the tests can hold the compiled step to it.
 """
 
 from __future__ import annotations
 
-from nnsmc.model import AccelFn, CartPoleParams, State, derivative
+from nnsmc.model import AccelFn, CartPoleParams, State
+from nnsmc.systems import derivative
 
 
 def rk4_step(p: CartPoleParams, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:

@@ -15,7 +15,8 @@ from scipy.linalg import solve_continuous_are
 
 from nnsmc import resolve, run
 from nnsmc.controllers.limits import ForceLimit
-from nnsmc.model import CartPoleParams, derivative
+from nnsmc.model import CartPoleParams
+from nnsmc.systems import derivative
 from nnsmc.plants.analytic import AnalyticPlant
 from nnsmc.runner import make_controller, simulate
 

@@ -43,7 +43,21 @@ def _imports(name: str) -> list[tuple[str, str]]:
             for a in node.names:
                 sub = f"{target}.{a.name}"
                 found.append((sub, "") if sub in MODULES else (target, a.name))
+        elif _imports_a_submodule_by_name(node):  # importlib.import_module(f"{__name__}.{...}"): any of them
+            found += [(m, "") for m in MODULES if m.rsplit(".", 1)[0] == name]
     return found
+
+
+def _imports_a_submodule_by_name(node: ast.AST) -> bool:
+    """``import_module(f"{__name__}.…")``: a package loading one of its own modules by a name it computes."""
+    if not (isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.JoinedStr)):
+        return False
+    func = node.func
+    if not (isinstance(func, ast.Attribute) and func.attr == "import_module"
+            or isinstance(func, ast.Name) and func.id == "import_module"):
+        return False
+    head = node.args[0].values[0] if node.args[0].values else None
+    return isinstance(head, ast.FormattedValue) and isinstance(head.value, ast.Name) and head.value.id == "__name__"
 
 
 def _graph() -> dict[str, set[str]]:
@@ -128,3 +142,11 @@ def test_the_version_is_pyprojects():
 
     project = tomllib.loads((SRC.parent / "pyproject.toml").read_text())["project"]
     assert project["version"] == VERSION
+
+
+def test_a_module_loaded_by_a_computed_name_counts_as_imported():
+    # systems.System.mod loads its modules with importlib.import_module(f"{__name__}.{...}"): the loop
+    # check sees an edge to each of them (it missed nnsmc.model -> systems -> systems.cartpole -> model)
+    graph = _graph()
+    assert {"nnsmc.systems.crane", "nnsmc.systems.cartpole"} <= graph["nnsmc.systems"]
+    assert "nnsmc.report.video.frames" in graph["nnsmc.report.video"]

@@ -9,8 +9,8 @@ import pytest
 
 from nnsmc.errors import InputError
 from reference import rk4_step
-from nnsmc.model import (CartPoleParams, derivative, energy, euler_step, linearise, mass_matrix,
-                         terms)
+from nnsmc.model import CartPoleParams, energy, linearise, mass_matrix, terms
+from nnsmc.systems import derivative, euler_step
 from nnsmc.plants.analytic import AnalyticPlant
 from nnsmc.scenarios import PRESETS, Scenario, scenario
 

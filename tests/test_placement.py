@@ -356,11 +356,11 @@ def test_every_default_has_a_source_and_the_ratios_follow_them():
 
 
 def sliding_closed_loop(p: CartPoleParams, d: dict, yd: float, x0, lam: float, n: int, dt: float = 1e-3) -> np.ndarray:
-    """The nonlinear cart-pole (nnsmc.model.derivative, RK4 at dt) under the exact equivalent control
+    """The nonlinear cart-pole (nnsmc.systems.derivative, RK4 at dt) under the exact equivalent control
     plus S_dot = -lam S, so that it slides on the placed surface: the rows of x for n steps.  The law
     is evaluated at every RK4 stage (a continuous-time feedback, not a zero-order hold, whose O(dt)
     delay would move the closed-loop eigenvalues by ~1e-3 relative)."""
-    from nnsmc.model import derivative
+    from nnsmc.systems import derivative
 
     C = surface_row(d["c1"], d["c2"], d["alpha1"], d["alpha2"])
 

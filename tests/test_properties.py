@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from nnsmc.config import parse_sets, resolve
 from nnsmc.errors import InputError
-from nnsmc.model import CartPoleParams, derivative, energy
+from nnsmc.model import CartPoleParams, energy
+from nnsmc.systems import derivative
 from reference import rk4_step
 from nnsmc.params import PLANT_PARAMS, Param, parse_vector
 

@@ -176,22 +176,6 @@ def energy(p: CartPoleParams, x: State) -> float:
     return kinetic + ml * p.g * math.cos(th)
 
 
-def derivative(p: Any, x: State, u: float, a_y: float = 0.0, a_theta: float = 0.0) -> State:
-    """``dx/dt`` of eq. 14: eq. 2 plus the accelerations ``a_y`` on ẍ2 and ``a_theta`` on ẍ4
-    (any system of :mod:`nnsmc.systems`; its compiled terms)."""
-    from . import systems
-
-    f1, f2, b1, b2 = systems.of(p).terms(p, x)
-    return (x[1], f1 + b1 * u + a_y, x[3], f2 + b2 * u + a_theta)
-
-
-def euler_step(p: Any, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:
-    """One explicit Euler step of eq. 14 (for the integrator comparison only)."""
-    a = accel(t, *x) if accel is not None else (0.0, 0.0)
-    k = derivative(p, x, u, *a)
-    return (x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3])
-
-
 def linearise(p: CartPoleParams) -> tuple[list[list[float]], list[float]]:
     """``(A, B)`` of eq. 2 linearised about the upright equilibrium ``x = 0, u = 0``."""
     ml = p.m * p.lc

@@ -7,7 +7,7 @@ bit).  Each trial has its own true parameters and scenario: the disturbance term
 and a push, whose generalised force ``Q`` (:mod:`nnsmc.scenarios`) enters as
 the accelerations ``M(q)^-1 Q``.  A term whose gain is zero in every trial is skipped
 (adding an exact zero changes nothing for a finite state).  ``integrator = "euler"``
-(the integrator comparison of ``nnsmc crosscheck`` only) steps :func:`nnsmc.model.euler_step`.
+(the integrator comparison of ``nnsmc crosscheck`` only) steps :func:`nnsmc.systems.euler_step`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import kernels, systems
 from ..errors import InputError
-from ..model import CartPoleParams, State, euler_step
+from ..model import CartPoleParams, State
 from ..scenarios import Scenario
 
 Arr = np.ndarray
@@ -212,7 +212,7 @@ class AnalyticPlant:
         sc = self.scenario
         accel = sc.accel if sc.accelerates else None
         try:
-            return euler_step(self.params, self._x, u, self._k * self.dt, self.dt, accel)
+            return systems.euler_step(self.params, self._x, u, self._k * self.dt, self.dt, accel)
         except (ValueError, OverflowError):  # math.sin(inf) raises: a non-finite state, not a crash
             return (math.nan, math.nan, math.nan, math.nan)
 

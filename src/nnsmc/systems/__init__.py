@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import kernels
 from ..errors import InputError
+from ..model import AccelFn, State
 
 MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
 
@@ -295,3 +296,18 @@ def of(params: Any) -> System:
         if isinstance(params, s.params_class):
             return s
     raise InputError(f"{type(params).__name__} is not the parameters of a known system; known: {', '.join(SYSTEMS)}")
+
+
+# --- eq. 14 on Python floats, for any system: the integrator comparison's Euler and the tests' references
+def derivative(p: Any, x: State, u: float, a_y: float = 0.0, a_theta: float = 0.0) -> State:
+    """``dx/dt`` of eq. 14: eq. 2 plus the accelerations ``a_y`` on ẍ2 and ``a_theta`` on ẍ4
+    (any system of this package; its compiled terms)."""
+    f1, f2, b1, b2 = of(p).terms(p, x)
+    return (x[1], f1 + b1 * u + a_y, x[3], f2 + b2 * u + a_theta)
+
+
+def euler_step(p: Any, x: State, u: float, t: float, dt: float, accel: AccelFn | None = None) -> State:
+    """One explicit Euler step of eq. 14 (for the integrator comparison only)."""
+    a = accel(t, *x) if accel is not None else (0.0, 0.0)
+    k = derivative(p, x, u, *a)
+    return (x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3])
