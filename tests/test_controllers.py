@@ -128,7 +128,9 @@ def test_a_laws_parameters_are_filled_and_read_by_name():
 
     for name, kind in (("smc-sat", kernels.LAW_SMC), ("iansmc", kernels.LAW_IANSMC), ("nnsmc", kernels.LAW_NNSMC),
                        ("lqr", kernels.LAW_LQR), ("stsmc", kernels.LAW_STSMC), ("sine", kernels.LAW_SINE)):
-        spec = make_controller(resolve(controller=name)).law_spec()
-        assert spec[0] == kind and len(spec[1]) == len(kernels.LAW_P[kind])
+        assert make_controller(resolve(controller=name)).law_spec()[0] == kind  # (law_params refuses a missing slot)
+    ians = make_controller(resolve(controller="iansmc"))
+    P = ians.law_spec()[1]
+    assert (P[kernels.IANSMC_P.eta1], P[kernels.IANSMC_P.sigma_min]) == (ians.eta1, ians.sigma_min)
     smc = make_controller(resolve(controller="smc-sat"))
     assert smc.law_spec()[1][kernels.SMC_P.neg_eta] == -smc.eta and smc.law_spec()[1][kernels.SMC_P.phi] == smc.phi

@@ -239,7 +239,7 @@ def test_render_draws_any_systems_twin_and_checks_system(tmp_path):
 @pytest.mark.parametrize("name", sorted(systems.SYSTEMS))
 def test_a_twin_missing_a_part_is_refused_in_one_line_naming_the_parts(name):
     """Every system writes its parameters into the parts of its twin it names; a twin without
-    one of them (here its last geom renamed) is refused with the list, not an AttributeError."""
+    them (here every geom renamed) is refused with the list, not an AttributeError."""
     import mujoco
 
     from nnsmc.errors import ModelError
@@ -248,9 +248,9 @@ def test_a_twin_missing_a_part_is_refused_in_one_line_naming_the_parts(name):
     spec = mujoco.MjSpec.from_file(str(S.model_path))
     S.apply_params(spec, S.params_class())  # the shipped twin has every part
     spec = mujoco.MjSpec.from_file(str(S.model_path))
-    named = [g for g in spec.geoms if g.name]
-    renamed = named[-1]
-    renamed.name = "not_a_part"
+    for geom in spec.geoms:  # none of the geoms the system writes into is there any more
+        if geom.name:
+            geom.name = f"not_a_part_{geom.name}"
     with pytest.raises(ModelError, match=r"must have bodies '.+' and geoms '.+'") as err:
         S.apply_params(spec, S.params_class())
     assert "\n" not in str(err.value)

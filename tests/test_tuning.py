@@ -10,6 +10,7 @@ import pytest
 from nnsmc import resolve, tuning
 from nnsmc.cli import main
 from nnsmc.controllers import controller_class
+from nnsmc.controllers.tuned import packaged
 from nnsmc.tuning import Tunable
 
 
@@ -48,7 +49,7 @@ def test_the_procedure_is_deterministic_spends_its_budget_and_reports_what_it_ra
 
 
 def test_the_tuned_design_is_the_packaged_values_with_sources():
-    table = tuning.packaged()
+    table = packaged()
     assert set(table) == {"iansmc", "nnsmc"}
     for name in table:
         cfg = resolve(controller=name, design="tuned")
@@ -62,7 +63,7 @@ def test_the_tuned_design_is_the_packaged_values_with_sources():
 
 
 def test_the_packaged_objective_is_what_its_values_give():
-    table = tuning.packaged()["iansmc"]
+    table = packaged()["iansmc"]
     values = {k: v for k, v in table.items() if k != "procedure"}
     assert tuning.evaluate("iansmc", values) == pytest.approx(table["procedure"]["objective"], rel=1e-9)
     assert table["procedure"]["objective"] <= table["procedure"]["fair_objective"]
@@ -91,7 +92,7 @@ def test_nnsmc_tune_reproduces_the_packaged_values(tmp_path, name):
     assert main(["tune", "--controller", name, "--out", str(out), "--no-progress"]) == 0
     with open(out / "tuned.toml", "rb") as fh:
         written = tomllib.load(fh)
-    expected = tuning.packaged()[name]
+    expected = packaged()[name]
     procedure, want = written[name].pop("procedure"), expected.pop("procedure")
     assert written[name] == expected  # the values the procedure chose
     assert procedure == {k: pytest.approx(v, rel=1e-9) if isinstance(v, float) else v for k, v in want.items()}

@@ -27,7 +27,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .controllers.tuned import PACKAGED, Tunable, packaged, tuned_design  # noqa: F401 (re-exported)
+from .controllers.tuned import Tunable
 from .errors import InputError
 
 TUNING_MASS_SCALES = (0.9, 1.0, 1.1)  # chosen: near the nominal plant, not the judged 1.2

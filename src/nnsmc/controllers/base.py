@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .. import kernels
 from ..model import CartPoleParams, State
 from ..params import Param
 
@@ -67,8 +68,26 @@ class Controller:
     def reset(self) -> None:
         """Return to the initial internal state (called by the runner before a run)."""
 
-    def __call__(self, t: float, x: State) -> float:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def __call__(self, t: float, x: State) -> float:
+        """The force at ``(t, x)``: the compiled law of :meth:`law_spec` for one trial
+        (:func:`nnsmc.kernels.law_one`, which reads the law's parameters by name), its signals kept.
+
+        A controller with a law in Python overrides this method instead (and has no ``law_spec``).
+        The law's arguments are built once and again only when a state array was replaced (``reset``)
+        or :meth:`law_called` dropped them (a law whose constants change after its first call).
+        """
+        state = [getattr(self, name) for name in self.LAW_STATE]
+        cached = self.__dict__.get("_law_cache")
+        if cached is None or any(a is not b for a, b in zip(cached[0], state)):
+            spec = self.law_spec()
+            if spec is None:
+                raise TypeError(f"controller {self.name!r} defines neither __call__ nor law_spec")
+            cached = self._law_cache = (state, law_arguments(spec, state))
+        sig = np.empty(len(self.signal_names))
+        u = kernels.law_one(*cached[1], t, *x, sig)
+        self.signals = tuple(sig.tolist())
+        self.law_called()
+        return self.limit.note(u) if self.limit is not None else u
 
     def surface(self) -> dict[str, float] | None:
         """``{c1, c2, alpha1, alpha2}`` for sliding-mode controllers, else ``None``."""

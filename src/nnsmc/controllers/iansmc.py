@@ -23,7 +23,6 @@ from __future__ import annotations
 import numpy as np
 
 from .. import kernels
-from ..model import State
 from ..params import Param
 from .limits import U_MAX_PARAM
 from .tuned import Tunable, tuned_design
@@ -83,13 +82,6 @@ class IANSMC(HierarchicalSMC):
         self.W = np.full((1, k), float(self.p["rbf_w0"]))
         self.m = (np.linspace(-span, span, k) if k > 1 else np.zeros(1))[None, :].copy()
         self.sigma = np.full((1, k), float(self.p["rbf_width"]))
-
-    def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.iansmc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max, self.eta1,
-                                     self.eta2, self.eta3, self.sign * self.dt, self.sigma_min, self.W, self.m,
-                                     self.sigma)
-        self.signals = tuple(sig)
-        return self.limit.note(u)
 
     LAW_STATE = ("W", "m", "sigma")
 

@@ -50,7 +50,7 @@ import numpy as np
 
 from .. import kernels
 from .. import systems
-from ..model import CartPoleParams, State
+from ..model import CartPoleParams
 from ..params import Param
 from .base import Controller
 from .limits import U_MAX_PARAM, ForceLimit
@@ -154,12 +154,6 @@ class LQR(Controller):
         """``A - B K`` of the nominal linearisation."""
         A, B = systems.of(self.nominal).linearise(self.nominal)
         return np.array(A) - np.outer(B, self.K)
-
-    def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.lqr_one(self.gain, self.yd, self.e_max, *x, self.u_max, self.q_arr, self.r, self.dt,
-                                  self.cost)
-        self.signals = tuple(sig)
-        return self.limit.note(u)
 
     LAW_STATE = ("cost",)
 

@@ -34,7 +34,6 @@ from __future__ import annotations
 import numpy as np
 
 from .. import kernels, systems
-from ..model import State
 from ..params import Param
 from .base import Controller
 from .rbf import grid_centres
@@ -112,14 +111,6 @@ class NNSMC(Controller):
         self.prev = np.zeros((1, 4))  # S, u, g_S, phi.phi of the previous step
         self.prev_phi = np.zeros((1, k))
 
-    def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.nnsmc_one(self.sc, self.pc, *x, -self.K, self.phi, self.use_sign, self.dt, self.gamma,
-                                    self.scale, self.centres, self.w2, self.started, self.W, self.prev, self.prev_phi,
-                                    self.model_target)
-        self.started = True
-        self.signals = tuple(sig)
-        return u
-
     LAW_STATE = ("W", "prev", "prev_phi")
 
     def law_spec(self) -> tuple:
@@ -133,4 +124,6 @@ class NNSMC(Controller):
         return super().fast() if self.started else None
 
     def law_called(self) -> None:
-        self.started = True
+        if not self.started:
+            self.started = True
+            self._law_cache = None  # the law's constants say "started" from now on

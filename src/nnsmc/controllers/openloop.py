@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from .. import kernels
-from ..model import State
 from ..params import Param
 from .base import Controller
 
@@ -14,9 +13,6 @@ class NoForce(Controller):
     name = "none"
     summary = "u = 0 (open loop, validation)"
     stabilising = False
-
-    def __call__(self, t: float, x: State) -> float:
-        return 0.0
 
     def law_spec(self) -> tuple:
         return (kernels.LAW_NONE, kernels.law_params(kernels.LAW_NONE))
@@ -37,9 +33,6 @@ class Sine(Controller):
         super().__init__(*args, **kwargs)
         self.amplitude = float(self.p["amplitude"])
         self.omega = float(self.p["omega"])
-
-    def __call__(self, t: float, x: State) -> float:
-        return kernels.sine_force(self.amplitude, self.omega, t)
 
     def law_spec(self) -> tuple:
         return (kernels.LAW_SINE, kernels.law_params(kernels.LAW_SINE, amplitude=self.amplitude, omega=self.omega))

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .. import kernels, systems
-from ..model import CartPoleParams, State
+from ..model import CartPoleParams
 from ..params import Param
 from ..surface import Surface
 from .base import Controller
@@ -108,11 +108,6 @@ class HierarchicalSMC(Controller):
     def surface(self) -> dict[str, float]:
         s = self.surf
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
-
-    def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.smc_one(self.sc, self.pc, *x, -self.eta, self.phi, self.use_sign, self.u_max)
-        self.signals = tuple(sig)
-        return self.limit.note(u)
 
     def law_spec(self) -> tuple:
         return (kernels.LAW_SMC, kernels.law_params(kernels.LAW_SMC, neg_eta=-self.eta, phi=self.phi,

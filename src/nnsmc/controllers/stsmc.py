@@ -40,7 +40,6 @@ import math
 import numpy as np
 
 from .. import kernels, systems
-from ..model import State
 from ..params import Param
 from ..surface import Surface
 from .base import Controller
@@ -91,11 +90,6 @@ class SuperTwistingSMC(Controller):
     def surface(self) -> dict[str, float]:
         s = self.surf
         return {"c1": s.c1, "c2": s.c2, "alpha1": s.alpha1, "alpha2": s.alpha2}
-
-    def __call__(self, t: float, x: State) -> float:
-        u, *sig = kernels.stsmc_one(self.sc, self.pc, *x, -self.k1, self.k2, self.dt, self.u_max, self.wint)
-        self.signals = tuple(sig)
-        return self.limit.note(u)
 
     LAW_STATE = ("wint",)
 

@@ -242,15 +242,20 @@ def identify(path: str | Path, slider: str | None = None, hinge: str | None = No
     ModelError
         The file cannot be compiled or is not a planar cart-pole.
     """
+    return identify_model(compile_file(path), slider, hinge, actuator)
+
+
+def compile_file(path: str | Path) -> Any:
+    """The ``mujoco.MjModel`` of the MJCF file at ``path``, or a one-line :class:`ModelError`
+    (the file is missing, or MuJoCo's first line of why it does not compile)."""
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path}")
     try:
-        model = mujoco.MjModel.from_xml_path(str(path))
+        return mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:  # MuJoCo raises ValueError with a multi-line message
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelError(f"cannot compile MJCF {path}: {first}") from None
-    return identify_model(model, slider, hinge, actuator)
 
 
 def identify_model(model: Any, slider: str | None = None, hinge: str | None = None,

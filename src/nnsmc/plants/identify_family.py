@@ -42,7 +42,7 @@ import numpy as np
 
 from .. import systems
 from ..errors import ModelError
-from .identify import ControlMap, object_name, range_of
+from .identify import ControlMap, compile_file, identify_model, object_name, range_of
 
 FAMILY = ("cartpole", "crane", "furuta", "pendubot", "acrobot")
 # Chosen: axes must be parallel or perpendicular to this tolerance (cosines, or sines, of angles).
@@ -426,9 +426,10 @@ def _twolink(model, data, up, g, names, system) -> _Found:
         j1, j2 = j2, j1
     if not _serial(model, j1, j2):
         raise ModelError(f"{_a(system)}'s two hinges must be in series (link 2 on link 1)")
-    roles = ("shoulder (actuated)", "elbow (passive)") if system == "pendubot" else ("elbow (actuated)",
-                                                                                     "shoulder (passive)")
-    act, pas = (j1, j2) if system == "pendubot" else (j2, j1)
+    shoulder_driven = systems.get(system).mod.DRIVE.order == (0, 1)  # the pendubot's; else the elbow (acrobot)
+    roles = ("shoulder (actuated)", "elbow (passive)") if shoulder_driven else ("elbow (actuated)",
+                                                                                "shoulder (passive)")
+    act, pas = (j1, j2) if shoulder_driven else (j2, j1)
     _check_roles(model, system, act, pas, names, roles)
     a1, a2 = _unit(data.xaxis[j1]), _unit(data.xaxis[j2])
     if float(np.linalg.norm(np.cross(a1, a2))) > AXIS_TOL:
@@ -477,7 +478,7 @@ def _twolink(model, data, up, g, names, system) -> _Found:
     off1 = float(model.qpos0[model.jnt_qposadr[j1]]) + _angle(e1, up, a1)
     off2 = float(model.qpos0[model.jnt_qposadr[j2]]) + _angle(r2, e1, a2)
     notes = (f"L2 = {L2:.6g} m is drawn only (the farthest reach of link 2's geoms from the elbow axis)",)
-    signs, offs = ((sign1, sign2), (off1, off2)) if system == "pendubot" else ((sign2, sign1), (off2, off1))
+    signs, offs = ((sign1, sign2), (off1, off2)) if shoulder_driven else ((sign2, sign1), (off2, off1))
     return _Found(p, consts, act, pas, signs, offs, (True, True), notes)  # type: ignore[arg-type]
 
 
@@ -709,15 +710,7 @@ def identify_system_file(path: str | Path, system: str, actuated: str | None = N
     ModelError
         The file is missing or does not compile (MuJoCo's first line), or as :func:`identify_system`.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"MJCF file not found: {path}")
-    try:
-        model = mujoco.MjModel.from_xml_path(str(path))
-    except Exception as exc:  # MuJoCo raises ValueError with a multi-line message
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"cannot compile MJCF {path}: {first}") from None
-    return identify_system(model, system, actuated, passive, actuator)
+    return identify_system(compile_file(path), system, actuated, passive, actuator)
 
 
 def identify_for_run(source: Any, system: str, actuated: str | None = None, passive: str | None = None,
@@ -725,15 +718,7 @@ def identify_for_run(source: Any, system: str, actuated: str | None = None, pass
     """The identification a run of ``system`` uses for an MJCF file or a compiled model (``source``):
     the cart-pendulum's own :class:`nnsmc.plants.identify.Identification` where the system declares
     it (:attr:`nnsmc.systems.System.own_identification`), else :func:`identify_system` (``_file``)."""
-    own = systems.get(system).own_identification
-    if isinstance(source, (str, Path)):
-        if own:
-            from .identify import identify
-
-            return identify(source, actuated, passive, actuator)
-        return identify_system_file(source, system, actuated, passive, actuator)
-    if own:
-        from .identify import identify_model
-
-        return identify_model(source, actuated, passive, actuator)
-    return identify_system(source, system, actuated, passive, actuator)
+    model = compile_file(source) if isinstance(source, (str, Path)) else source
+    if systems.get(system).own_identification:
+        return identify_model(model, actuated, passive, actuator)
+    return identify_system(model, system, actuated, passive, actuator)

@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-
 from .. import kernels
 from . import twolink
 from ..params import Param
@@ -40,8 +39,9 @@ class Params(TwoLinkParams):
     """The acrobot's physical parameters: those of :class:`nnsmc.systems.twolink.TwoLinkParams`."""
 
 
-# the closed form and the state's joint order (QPOS: the twin lists the joints in joint order)
-terms_closed, mass_matrix, bias, energy, linearise = twolink.Drive(kernels.DYN_ACROBOT, QPOS).interface()
+# the driven joint: the elbow (joint 1), the shoulder (joint 0) passive; the closed form and the state's order
+DRIVE = twolink.Drive(kernels.DYN_ACROBOT, (1, 0))
+terms_closed, mass_matrix, bias, energy, linearise = DRIVE.interface()
 apply_params = twolink.apply_params  # the parsed models/acrobot.xml
 
 # --- swing-up (optional, docs/systems/twolink.md) ------------------------------------------------

@@ -2,15 +2,16 @@
 factor, the dict, and the lookup of the parts of a parsed MJCF twin (:func:`twin_parts`).
 
 A system's ``Params`` is a frozen dataclass whose fields are its ``PARAMS`` (each a
-:class:`nnsmc.params.Param`); it inherits :class:`DeclaredParams` and names, as plain class
-attributes, its declarations (``_DECLARED``) and the fields a mass error scales (``_SCALED``).
-The class names both as keywords (``class Params(DeclaredParams, declared=PARAMS,
-scaled=MASS_NAMES)``), and its fields and their documentation are made from the declarations
-(one float each, its default the declared one, in their order): a parameter is named once.
+:class:`nnsmc.params.Param`); it inherits :class:`DeclaredParams` and names, as keywords, its
+declarations and the fields a mass error scales (``class Params(DeclaredParams, declared=PARAMS,
+scaled=MASS_NAMES)``, kept as ``_DECLARED`` and ``_SCALED``).  Its fields and their documentation
+are made from the declarations (one float each, its default the declared one, in their order):
+a parameter is named once.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import fields, replace
 from typing import Any, Sequence
@@ -39,8 +40,12 @@ class DeclaredParams:
         super().__init_subclass__(**kwargs)
         if declared is None:
             return  # a subclass of a system's record (the pendubot's of the two-link one) keeps its fields
-        if cls.__dict__.get("__annotations__"):
+        if inspect.get_annotations(cls):
             raise TypeError(f"{cls.__name__}: its fields are its declarations; annotate none in the class body")
+        odd = [name for name, d in declared.items() if d.kind != "float" or d.optional or name in cls.__dict__]
+        if odd:
+            raise TypeError(f"{cls.__name__}: a declared field is a required float not defined in the class body; "
+                            f"not so: {', '.join(odd)}")
         cls._DECLARED, cls._SCALED = declared, tuple(scaled)
         cls.__annotations__ = {name: "float" for name in declared}
         for name, decl in declared.items():

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-
 from .. import kernels
 from . import twolink
 from ..errors import InputError
@@ -39,8 +38,9 @@ class Params(TwoLinkParams):
     """The pendubot's physical parameters: those of :class:`nnsmc.systems.twolink.TwoLinkParams`."""
 
 
-# the closed form and the state's joint order (QPOS: the twin lists the joints in joint order)
-terms_closed, mass_matrix, bias, energy, linearise = twolink.Drive(kernels.DYN_PENDUBOT, QPOS).interface()
+# the driven joint: the shoulder (joint 0), the elbow (joint 1) passive; the closed form and the state's order
+DRIVE = twolink.Drive(kernels.DYN_PENDUBOT, (0, 1))
+terms_closed, mass_matrix, bias, energy, linearise = DRIVE.interface()
 apply_params = twolink.apply_params  # the parsed models/pendubot.xml
 
 # --- swing-up (optional, docs/systems/twolink.md) ------------------------------------------------
